@@ -1,0 +1,1 @@
+"""File formats: one module per format, each `dumps(...) -> str` and `loads(str) -> ...`, exact round trips."""
