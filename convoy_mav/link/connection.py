@@ -1,0 +1,360 @@
+"""Ground-station links: pymavlink connections with a GCS identity, a heartbeat, and routing.
+
+A `Link` owns one pymavlink connection (`udpin:`, `udpout:`, `tcp:`, `tcpin:`, or a serial
+`DEVICE[,BAUD]`), a reader thread and a 1 Hz GCS HEARTBEAT thread. Messages are routed to
+`Inbox`es that select by source system AND component and by message type; a message whose
+target_system/target_component names someone else is never delivered. Several vehicles behind
+one link (a router, a shared radio) each get their own traffic.
+
+`GroundStation` holds several links and finds which link each system id is on.
+"""
+
+from __future__ import annotations
+
+import os
+import queue
+import re
+import threading
+import time
+from collections.abc import Callable, Iterable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+
+os.environ.setdefault("MAVLINK20", "1")     # mission_type and signing need MAVLink 2
+from pymavlink import mavutil  # noqa: E402
+
+if mavutil.mavlink.WIRE_PROTOCOL_VERSION != "2.0":   # imported earlier without MAVLINK20
+    os.environ["MAVLINK20"] = "1"
+    mavutil.set_dialect(mavutil.current_dialect)
+
+from convoy_mav.link.errors import SigningError, VehicleNotFoundError  # noqa: E402
+from convoy_mav.errors import LinkError  # noqa: E402
+
+GCS_SYSID = 255
+GCS_COMPID = 190                      # MAV_COMP_ID_MISSIONPLANNER, what GCSs use
+MAV_TYPE_GCS = 6
+MAV_AUTOPILOT_INVALID = 8
+MAV_AUTOPILOT_ARDUPILOTMEGA = 3
+MAV_AUTOPILOT_PX4 = 12
+AUTOPILOT_NAMES = {0: "generic", 3: "ardupilot", 8: "invalid", 12: "px4"}
+DIALECT_AUTOPILOT = {"ardupilot": MAV_AUTOPILOT_ARDUPILOTMEGA, "px4": MAV_AUTOPILOT_PX4}
+
+_URL_FORMS = ("udpin:HOST:PORT, udpout:HOST:PORT, udp:HOST:PORT, tcp:HOST:PORT, tcpin:HOST:PORT "
+              "or a serial DEVICE[,BAUD]")
+_NET = re.compile(r"^(udpin|udpout|udp|udpbcast|tcp|tcpin):([^:]+):(\d{1,5})$")
+
+
+@dataclass(frozen=True)
+class Endpoint:
+    """A parsed --connect string."""
+
+    kind: str          # udpin / udpout / udp / tcp / tcpin / serial
+    address: str       # HOST:PORT, or the serial device
+    baud: int = 57600
+
+    @property
+    def url(self) -> str:
+        return self.address if self.kind == "serial" else f"{self.kind}:{self.address}"
+
+    @property
+    def mavsdk_url(self) -> str:
+        """The same endpoint as MAVSDK spells it."""
+        if self.kind == "serial":
+            return f"serial://{self.address}:{self.baud}"
+        kind = {"udp": "udpin", "tcp": "tcpout"}.get(self.kind, self.kind)
+        return f"{kind}://{self.address}"
+
+
+def parse_endpoint(text: str) -> Endpoint:
+    """Validate a connection string as pymavlink writes it; raise LinkError naming it if not."""
+    text = (text or "").strip()
+    m = _NET.match(text)
+    if m:
+        port = int(m.group(3))
+        if not 0 < port < 65536:
+            raise LinkError(f"--connect {text!r}: port {port} out of range 1..65535")
+        return Endpoint(m.group(1), f"{m.group(2)}:{port}")
+    if text.startswith("/dev/") or re.match(r"^COM\d+", text):
+        dev, _, baud = text.partition(",")
+        if baud and not baud.isdigit():
+            raise LinkError(f"--connect {text!r}: baud {baud!r} is not a number")
+        return Endpoint("serial", dev, int(baud) if baud else 57600)
+    raise LinkError(f"--connect {text!r}: not a connection string; expected {_URL_FORMS}")
+
+
+@dataclass(frozen=True)
+class VehicleInfo:
+    """What a vehicle's HEARTBEAT says about it."""
+
+    sysid: int
+    compid: int
+    autopilot: int
+    mav_type: int
+    base_mode: int
+    custom_mode: int
+    system_status: int
+    signed: bool = False       # the HEARTBEAT carried a MAVLink 2 signature
+
+    @property
+    def autopilot_name(self) -> str:
+        return AUTOPILOT_NAMES.get(self.autopilot, f"autopilot {self.autopilot}")
+
+    @property
+    def armed(self) -> bool:
+        return bool(self.base_mode & 128)       # MAV_MODE_FLAG_SAFETY_ARMED
+
+
+class Inbox:
+    """Messages for one (system, component) of the types asked for, in arrival order."""
+
+    def __init__(self, sysid: int, compid: int | None, types: Iterable[str]):
+        self.sysid = sysid
+        self.compid = compid
+        self.types = frozenset(types)
+        self._q: queue.Queue = queue.Queue()
+
+    def offer(self, msg) -> None:
+        if msg.get_type() not in self.types or msg.get_srcSystem() != self.sysid:
+            return
+        if self.compid is not None and msg.get_srcComponent() != self.compid:
+            return
+        # a message addressed to another ground station or component is not ours
+        ts = getattr(msg, "target_system", 0)
+        tc = getattr(msg, "target_component", 0)
+        if ts not in (0, GCS_SYSID) or tc not in (0, GCS_COMPID):
+            return
+        self._q.put(msg)
+
+    def get(self, timeout_s: float):
+        """The next message, or None after `timeout_s`."""
+        try:
+            return self._q.get(timeout=max(0.0, timeout_s))
+        except queue.Empty:
+            return None
+
+
+class Link:
+    """One MAVLink connection as a ground station (sysid 255, compid 190)."""
+
+    def __init__(self, endpoint: str | Endpoint, *, signing_key: bytes | None = None,
+                 heartbeat_hz: float = 1.0, sysid: int = GCS_SYSID, compid: int = GCS_COMPID):
+        self.endpoint = endpoint if isinstance(endpoint, Endpoint) else parse_endpoint(endpoint)
+        self.sysid = sysid
+        self.compid = compid
+        try:
+            if self.endpoint.kind == "serial":
+                self.conn = mavutil.mavlink_connection(self.endpoint.address, baud=self.endpoint.baud,
+                                                       source_system=sysid, source_component=compid)
+            else:
+                self.conn = mavutil.mavlink_connection(self.endpoint.url, source_system=sysid,
+                                                       source_component=compid, retries=2)
+        except (OSError, Exception) as exc:   # pymavlink raises bare Exceptions for some failures
+            raise LinkError(f"--connect {self.endpoint.url!r}: cannot open: {exc}") from None
+        if signing_key is not None:
+            if len(signing_key) != 32:
+                raise SigningError(f"signing key is {len(signing_key)} bytes; expected 32")
+            self.conn.setup_signing(signing_key, sign_outgoing=True, allow_unsigned_callback=None)
+        self.signing = signing_key is not None
+        self._send_lock = threading.Lock()
+        self._inbox_lock = threading.Lock()
+        self._inboxes: list[Inbox] = []
+        self._latest: dict[tuple[int, str], tuple[object, float]] = {}
+        self._vehicles: dict[int, VehicleInfo] = {}
+        self._heard = threading.Condition()
+        self.bad_signatures = 0
+        self.received = 0
+        self.sent = 0
+        self._stop = threading.Event()
+        self._reader = threading.Thread(target=self._read_loop, daemon=True,
+                                        name=f"mav-rx {self.endpoint.url}")
+        self._beater = threading.Thread(target=self._heartbeat_loop, args=(heartbeat_hz,), daemon=True,
+                                        name=f"mav-hb {self.endpoint.url}")
+        self._reader.start()
+        self._beater.start()
+
+    # -- lifecycle --------------------------------------------------------------------------
+    def close(self) -> None:
+        self._stop.set()
+        for t in (self._beater, self._reader):
+            if t.is_alive() and t is not threading.current_thread():
+                t.join(timeout=2.0)
+        try:
+            self.conn.close()
+        except Exception:
+            pass
+
+    def __enter__(self) -> "Link":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # -- sending ----------------------------------------------------------------------------
+    def send(self, build: Callable) -> None:
+        """Send one message: `build(mav)` calls a pymavlink `*_send` on the MAVLink object."""
+        with self._send_lock:
+            if self._stop.is_set():
+                return
+            try:
+                build(self.conn.mav)
+                self.sent += 1
+            except OSError:
+                pass           # a UDP peer not there yet; the protocol retries
+
+    def _heartbeat_loop(self, hz: float) -> None:
+        period = 1.0 / hz
+        while not self._stop.is_set():
+            self.send(lambda mav: mav.heartbeat_send(MAV_TYPE_GCS, MAV_AUTOPILOT_INVALID, 0, 0, 4))
+            self._stop.wait(period)
+
+    # -- receiving --------------------------------------------------------------------------
+    def _read_loop(self) -> None:
+        while not self._stop.is_set():
+            try:
+                msg = self.conn.recv_match(blocking=True, timeout=0.05)
+            except (OSError, ValueError):
+                if self._stop.is_set():
+                    return
+                time.sleep(0.05)
+                continue
+            except Exception:   # pymavlink raises bare Exceptions on some corrupt input
+                continue
+            if msg is not None:
+                self._dispatch(msg)
+
+    def _dispatch(self, msg) -> None:
+        mtype = msg.get_type()
+        if mtype == "BAD_DATA":
+            if "signature" in str(getattr(msg, "reason", "")).lower():
+                self.bad_signatures += 1
+            return
+        self.received += 1
+        now = time.monotonic()
+        src = msg.get_srcSystem()
+        self._latest[(src, mtype)] = (msg, now)
+        if mtype == "HEARTBEAT" and msg.type != MAV_TYPE_GCS and msg.autopilot != MAV_AUTOPILOT_INVALID:
+            info = VehicleInfo(src, msg.get_srcComponent(), msg.autopilot, msg.type, msg.base_mode,
+                               msg.custom_mode, msg.system_status, bool(msg.get_signed()))
+            with self._heard:
+                self._vehicles[src] = info
+                self._heard.notify_all()
+        with self._inbox_lock:
+            boxes = list(self._inboxes)
+        for box in boxes:
+            box.offer(msg)
+
+    @contextmanager
+    def subscribe(self, sysid: int, compid: int | None, types: Iterable[str]) -> Iterator[Inbox]:
+        box = Inbox(sysid, compid, types)
+        with self._inbox_lock:
+            self._inboxes.append(box)
+        try:
+            yield box
+        finally:
+            with self._inbox_lock:
+                self._inboxes.remove(box)
+
+    def latest(self, sysid: int, mtype: str, max_age_s: float | None = None):
+        """The last `mtype` message from `sysid` (None if never, or older than max_age_s)."""
+        entry = self._latest.get((sysid, mtype))
+        if entry is None:
+            return None
+        msg, t = entry
+        if max_age_s is not None and time.monotonic() - t > max_age_s:
+            return None
+        return msg
+
+    def latest_time(self, sysid: int, mtype: str) -> float | None:
+        entry = self._latest.get((sysid, mtype))
+        return entry[1] if entry else None
+
+    def vehicles(self) -> dict[int, VehicleInfo]:
+        with self._heard:
+            return dict(self._vehicles)
+
+    def wait_vehicles(self, count: int | None = None, sysids: Iterable[int] = (),
+                      timeout_s: float = 5.0) -> dict[int, VehicleInfo]:
+        """Wait until the given sysids (or `count` vehicles) have sent a HEARTBEAT."""
+        want = set(sysids)
+        deadline = time.monotonic() + timeout_s
+        with self._heard:
+            while True:
+                have = set(self._vehicles)
+                if want and want <= have and (count is None or len(have) >= count):
+                    break
+                if not want and count is not None and len(have) >= count:
+                    break
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    break
+                self._heard.wait(min(left, 0.1))
+            return dict(self._vehicles)
+
+
+class GroundStation:
+    """Several links; finds the link each vehicle is heard on. A context manager."""
+
+    def __init__(self, endpoints: Iterable[str], *, signing_key: bytes | None = None):
+        self.links: list[Link] = []
+        try:
+            seen = set()
+            for ep in endpoints:
+                e = parse_endpoint(ep)
+                if e.url in seen:          # shared mode: one link, several systems behind it
+                    continue
+                seen.add(e.url)
+                self.links.append(Link(e, signing_key=signing_key))
+        except BaseException:
+            self.close()
+            raise
+        if not self.links:
+            raise LinkError("--connect: no connection given; expected at least one")
+
+    def close(self) -> None:
+        for link in self.links:
+            link.close()
+
+    def __enter__(self) -> "GroundStation":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def vehicles(self) -> dict[int, tuple[Link, VehicleInfo]]:
+        out: dict[int, tuple[Link, VehicleInfo]] = {}
+        for link in self.links:
+            for sysid, info in link.vehicles().items():
+                out.setdefault(sysid, (link, info))
+        return out
+
+    def discover(self, sysids: Iterable[int] = (), count: int | None = None,
+                 timeout_s: float = 5.0) -> dict[int, tuple[Link, VehicleInfo]]:
+        """Wait for heartbeats from `sysids` (or `count` vehicles) on any link."""
+        want = set(sysids)
+        deadline = time.monotonic() + timeout_s
+        while True:
+            have = self.vehicles()
+            if want and want <= set(have) and (count is None or len(have) >= count):
+                return have
+            if not want and count is not None and len(have) >= count:
+                return have
+            if time.monotonic() >= deadline:
+                return have
+            time.sleep(0.05)
+
+    def require(self, sysids: Iterable[int], timeout_s: float = 5.0) -> dict[int, tuple[Link, VehicleInfo]]:
+        """Like discover, but a LinkError naming each silent sysid (and a signing hint)."""
+        want = sorted(set(sysids))
+        have = self.discover(want, timeout_s=timeout_s)
+        missing = [s for s in want if s not in have]
+        if missing:
+            bad = sum(link.bad_signatures for link in self.links)
+            if bad:
+                raise SigningError(
+                    f"no HEARTBEAT from sysid {', '.join(map(str, missing))}: {bad} packets failed the "
+                    f"MAVLink 2 signature check; --signing-key does not match the vehicle's key")
+            heard = ", ".join(str(s) for s in sorted(have)) or "none"
+            raise VehicleNotFoundError(
+                f"no HEARTBEAT from sysid {', '.join(map(str, missing))} within {timeout_s:g} s "
+                f"on {', '.join(l.endpoint.url for l in self.links)} (heard: {heard})")
+        return {s: have[s] for s in want}

@@ -1,0 +1,306 @@
+"""The ground side of the MAVLink mission protocol (DG `services/mission.md`) over a `Link`.
+
+Choices (stated, configurable in `Timeouts`):
+- Upload: MISSION_COUNT is resent every `count_timeout_s` (1.5 s, the DG default) until the first
+  request. After that the vehicle drives the transfer and re-requests by itself (ArduPilot ~1 s,
+  PX4 250 ms); if nothing arrives for `item_timeout_s` (0.5 s) we re-send the last requested item
+  to speed up recovery from a lost item. Both MISSION_REQUEST (ArduPilot) and MISSION_REQUEST_INT
+  are answered with MISSION_ITEM_INT. A request for an older seq than the newest requested is a
+  stale or reordered duplicate and ignored; a repeat of the newest within `dup_window_s` is a
+  network duplicate and ignored (real re-requests come >= 250 ms apart).
+- MISSION_ACK INVALID_SEQUENCE during an upload is not fatal (ArduPilot keeps the transfer open);
+  any other non-ACCEPTED ACK raises MissionAckError with its code. An ACCEPTED before every item
+  was requested is a stale ACK and ignored.
+- Download: MISSION_REQUEST_LIST, then MISSION_REQUEST_INT per item, `item_timeout_s` (0.25 s,
+  the DG's plan-item value) with `retries` retries each; MISSION_ITEM answers are accepted and
+  converted; the final MISSION_ACK is sent three times, since a lost one only delays the vehicle.
+- `retries` (default 10) is more than the DG's 5 because convoy-mav is expected to survive 30 %
+  loss each way, where one exchange fails half the time: 11 tries fail together with p ~ 5e-4.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from convoy_mav.link.connection import Link
+from convoy_mav.link.errors import CommandError, MissionAckError, MissionTimeoutError
+from convoy_mav.missions.items import MISSION_TYPE_MISSION, MissionItem
+
+ACCEPTED = 0
+INVALID_SEQUENCE = 13
+MAV_RESULT_ACCEPTED = 0
+MAV_RESULT_IN_PROGRESS = 5
+
+Progress = Callable[[int, int], None]     # (items done, items total)
+
+
+@dataclass(frozen=True)
+class Timeouts:
+    count_timeout_s: float = 1.5       # MISSION_COUNT / REQUEST_LIST / CLEAR_ALL answer
+    item_timeout_s: float = 0.5        # upload: silence before we nudge with the last item
+    download_item_timeout_s: float = 0.25
+    final_ack_timeout_s: float = 4.0   # upload: after the last item, wait this long for the ACK
+    retries: int = 10
+    dup_window_s: float = 0.1
+    command_timeout_s: float = 1.0
+
+
+@dataclass(frozen=True)
+class UploadResult:
+    count: int
+    acked: bool            # False: the final MISSION_ACK never came (verify by download decides)
+    resent_items: int
+    elapsed_s: float
+
+
+def _item_from_msg(msg) -> MissionItem:
+    if msg.get_type() == "MISSION_ITEM":      # legacy float form: degrees
+        x = int(round(msg.x * 1e7)) if msg.frame not in (2,) else int(msg.x)
+        y = int(round(msg.y * 1e7)) if msg.frame not in (2,) else int(msg.y)
+    else:
+        x, y = int(msg.x), int(msg.y)
+    return MissionItem(seq=msg.seq, frame=msg.frame, command=msg.command, current=msg.current,
+                       autocontinue=msg.autocontinue, param1=msg.param1, param2=msg.param2,
+                       param3=msg.param3, param4=msg.param4, x=x, y=y, z=msg.z,
+                       mission_type=getattr(msg, "mission_type", 0))
+
+
+class MissionClient:
+    """Mission upload / download / clear / set-current for one vehicle behind a Link."""
+
+    backend = "pymavlink"
+
+    def __init__(self, link: Link, sysid: int, compid: int = 1, timeouts: Timeouts = Timeouts()):
+        self.link = link
+        self.sysid = sysid
+        self.compid = compid
+        self.t = timeouts
+
+    # -- upload -----------------------------------------------------------------------------
+    def upload(self, items: list[MissionItem], progress: Progress | None = None,
+               mission_type: int = MISSION_TYPE_MISSION) -> UploadResult:
+        items = [it.with_seq(i) for i, it in enumerate(items)]
+        n = len(items)
+        if n == 0:
+            self.clear(mission_type)
+            return UploadResult(0, True, 0, 0.0)
+        t0 = time.monotonic()
+        types = ("MISSION_REQUEST", "MISSION_REQUEST_INT", "MISSION_ACK")
+        with self.link.subscribe(self.sysid, self.compid, types) as inbox:
+            send_count = lambda mav: mav.mission_count_send(self.sysid, self.compid, n, mission_type)  # noqa: E731
+            self.link.send(send_count)
+            newest = -1                 # newest seq requested
+            answered_at = 0.0
+            tries = 0
+            resent = 0
+            last_progress = time.monotonic()
+            while True:
+                if newest < 0:
+                    wait = self.t.count_timeout_s
+                elif newest == n - 1:
+                    wait = self.t.final_ack_timeout_s
+                else:
+                    wait = self.t.item_timeout_s
+                msg = inbox.get(max(0.0, last_progress + wait - time.monotonic()))
+                if msg is None:
+                    if newest == n - 1:
+                        # all items sent, ACK lost (or last item lost and the vehicle gave up):
+                        # the download that follows decides
+                        return UploadResult(n, False, resent, time.monotonic() - t0)
+                    tries += 1
+                    if tries > self.t.retries:
+                        what = ("MISSION_REQUEST for item 0" if newest < 0
+                                else f"MISSION_REQUEST for item {newest + 1}")
+                        raise MissionTimeoutError(self.sysid, "upload", what, tries, wait)
+                    if newest < 0:
+                        self.link.send(send_count)
+                    else:
+                        self._send_item(items[newest])
+                        resent += 1
+                    last_progress = time.monotonic()
+                    continue
+                if getattr(msg, "mission_type", 0) != mission_type:
+                    continue
+                if msg.get_type() == "MISSION_ACK":
+                    if msg.type == ACCEPTED:
+                        if newest == n - 1:
+                            if progress:
+                                progress(n, n)
+                            return UploadResult(n, True, resent, time.monotonic() - t0)
+                        continue            # stale ACK from an earlier transfer
+                    if msg.type == INVALID_SEQUENCE:
+                        continue            # ArduPilot: not fatal, transfer stays open
+                    raise MissionAckError(self.sysid, "upload", msg.type, newest)
+                seq = msg.seq
+                if seq >= n or seq < newest or (newest < 0 and seq != 0) or seq > newest + 1:
+                    continue                # stale, reordered, or nonsense
+                now = time.monotonic()
+                if seq == newest and now - answered_at < self.t.dup_window_s:
+                    continue                # network duplicate of a request just answered
+                if seq == newest:
+                    resent += 1
+                self._send_item(items[seq])
+                if progress and seq > newest:
+                    progress(seq, n)
+                newest = seq
+                answered_at = now
+                tries = 0
+                last_progress = now
+
+    def _send_item(self, it: MissionItem) -> None:
+        self.link.send(lambda mav: mav.mission_item_int_send(
+            self.sysid, self.compid, it.seq, it.frame, it.command, it.current, it.autocontinue,
+            it.param1, it.param2, it.param3, it.param4, it.x, it.y, it.z, it.mission_type))
+
+    # -- download ---------------------------------------------------------------------------
+    def download(self, progress: Progress | None = None,
+                 mission_type: int = MISSION_TYPE_MISSION) -> list[MissionItem]:
+        with self.link.subscribe(self.sysid, self.compid,
+                                 ("MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_ACK")) as inbox:
+            req_list = lambda mav: mav.mission_request_list_send(self.sysid, self.compid, mission_type)  # noqa: E731
+            count = None
+            for tries in range(1, self.t.retries + 2):
+                self.link.send(req_list)
+                deadline = time.monotonic() + self.t.count_timeout_s
+                while count is None:
+                    msg = inbox.get(deadline - time.monotonic())
+                    if msg is None:
+                        break
+                    if getattr(msg, "mission_type", 0) != mission_type:
+                        continue
+                    if msg.get_type() == "MISSION_COUNT":
+                        count = msg.count
+                    elif msg.get_type() == "MISSION_ACK" and msg.type != ACCEPTED:
+                        raise MissionAckError(self.sysid, "download", msg.type)
+                if count is not None:
+                    break
+            if count is None:
+                raise MissionTimeoutError(self.sysid, "download", "MISSION_COUNT", self.t.retries + 1,
+                                          self.t.count_timeout_s)
+            got: list[MissionItem] = []
+            for seq in range(count):
+                item = None
+                for tries in range(1, self.t.retries + 2):
+                    self.link.send(lambda mav, s=seq: mav.mission_request_int_send(
+                        self.sysid, self.compid, s, mission_type))
+                    deadline = time.monotonic() + self.t.download_item_timeout_s
+                    while item is None:
+                        msg = inbox.get(deadline - time.monotonic())
+                        if msg is None:
+                            break
+                        mt = msg.get_type()
+                        if getattr(msg, "mission_type", 0) != mission_type:
+                            continue
+                        if mt in ("MISSION_ITEM_INT", "MISSION_ITEM") and msg.seq == seq:
+                            item = _item_from_msg(msg)
+                        elif mt == "MISSION_ACK" and msg.type not in (ACCEPTED, INVALID_SEQUENCE):
+                            raise MissionAckError(self.sysid, "download", msg.type, seq)
+                    if item is not None:
+                        break
+                if item is None:
+                    raise MissionTimeoutError(self.sysid, "download", f"MISSION_ITEM_INT {seq}",
+                                              self.t.retries + 1, self.t.download_item_timeout_s)
+                got.append(item)
+                if progress:
+                    progress(seq + 1, count)
+            for _ in range(3):
+                self.link.send(lambda mav: mav.mission_ack_send(self.sysid, self.compid, ACCEPTED,
+                                                                mission_type))
+            return got
+
+    # -- clear / set current ----------------------------------------------------------------
+    def clear(self, mission_type: int = MISSION_TYPE_MISSION) -> None:
+        with self.link.subscribe(self.sysid, self.compid, ("MISSION_ACK",)) as inbox:
+            for _ in range(self.t.retries + 1):
+                self.link.send(lambda mav: mav.mission_clear_all_send(self.sysid, self.compid, mission_type))
+                deadline = time.monotonic() + self.t.count_timeout_s
+                while True:
+                    msg = inbox.get(deadline - time.monotonic())
+                    if msg is None:
+                        break
+                    if getattr(msg, "mission_type", 0) not in (mission_type, 255):
+                        continue
+                    if msg.type == ACCEPTED:
+                        return
+                    raise MissionAckError(self.sysid, "clear", msg.type)
+        raise MissionTimeoutError(self.sysid, "clear", "MISSION_ACK", self.t.retries + 1,
+                                  self.t.count_timeout_s)
+
+    def set_current(self, seq: int) -> None:
+        """MISSION_SET_CURRENT; success is a MISSION_CURRENT with that seq (there is no ACK)."""
+        with self.link.subscribe(self.sysid, self.compid, ("MISSION_CURRENT",)) as inbox:
+            for _ in range(self.t.retries + 1):
+                self.link.send(lambda mav: mav.mission_set_current_send(self.sysid, self.compid, seq))
+                deadline = time.monotonic() + self.t.count_timeout_s
+                while True:
+                    msg = inbox.get(deadline - time.monotonic())
+                    if msg is None:
+                        break
+                    if msg.seq == seq:
+                        return
+        raise MissionTimeoutError(self.sysid, "set-current", f"MISSION_CURRENT seq {seq}",
+                                  self.t.retries + 1, self.t.count_timeout_s)
+
+    # -- commands ---------------------------------------------------------------------------
+    def command(self, command: int, params: tuple[float, ...] = (), name: str | None = None,
+                retries: int | None = None) -> int:
+        """COMMAND_LONG with retransmission (confirmation counts up); returns MAV_RESULT,
+        raising CommandError if refused or never acknowledged."""
+        p = list(params) + [0.0] * (7 - len(params))
+        name = name or f"MAV_CMD {command}"
+        retries = self.t.retries if retries is None else retries
+        with self.link.subscribe(self.sysid, self.compid, ("COMMAND_ACK",)) as inbox:
+            for confirmation in range(retries + 1):
+                self.link.send(lambda mav, c=confirmation: mav.command_long_send(
+                    self.sysid, self.compid, command, min(c, 255), *p))
+                deadline = time.monotonic() + self.t.command_timeout_s
+                while True:
+                    msg = inbox.get(deadline - time.monotonic())
+                    if msg is None:
+                        break
+                    if msg.command != command:
+                        continue
+                    if msg.result == MAV_RESULT_IN_PROGRESS:
+                        deadline = time.monotonic() + self.t.command_timeout_s
+                        continue
+                    if msg.result != MAV_RESULT_ACCEPTED:
+                        raise CommandError(self.sysid, name, msg.result)
+                    return msg.result
+        raise CommandError(self.sysid, name, None, f"{retries + 1} tries of {self.t.command_timeout_s:g} s")
+
+    def request_message(self, mtype: str, msg_id: int, timeout_s: float = 3.0):
+        """MAV_CMD_REQUEST_MESSAGE (512) for one message; falls back to the cached one."""
+        with self.link.subscribe(self.sysid, None, (mtype,)) as inbox:
+            deadline = time.monotonic() + timeout_s
+            while time.monotonic() < deadline:
+                self.link.send(lambda mav: mav.command_long_send(
+                    self.sysid, self.compid, 512, 0, msg_id, 0, 0, 0, 0, 0, 0))
+                msg = inbox.get(min(0.5, deadline - time.monotonic()))
+                if msg is not None:
+                    return msg
+        return self.link.latest(self.sysid, mtype)
+
+
+def same_mission(sent: list[MissionItem], got: list[MissionItem], autopilot: str) -> str | None:
+    """None if `got` (downloaded) holds `sent`, else a one-line reason naming the first item
+    that differs. ArduPilot: item 0 is its own home, so only its presence is compared."""
+    if len(sent) != len(got):
+        return f"vehicle holds {len(got)} items, expected {len(sent)}"
+    for a, b in zip(sent, got):
+        if autopilot == "ardupilot" and a.seq == 0:
+            continue
+        a = a.with_seq(a.seq)
+        # ArduPilot stores some params rounded (radius to whole metres, turns to integers)
+        if not a.same_as(b, param_tol=0.51 if autopilot == "ardupilot" else 1e-3, z_tol_m=0.02):
+            return (f"item {a.seq} differs: sent cmd {a.command} frame {a.frame} "
+                    f"p=({_f(a.param1)},{_f(a.param2)},{_f(a.param3)},{_f(a.param4)}) x={a.x} y={a.y} z={a.z:g}; "
+                    f"got cmd {b.command} frame {b.frame} p=({_f(b.param1)},{_f(b.param2)},{_f(b.param3)},"
+                    f"{_f(b.param4)}) x={b.x} y={b.y} z={b.z:g}")
+    return None
+
+
+def _f(v: float) -> str:
+    return "nan" if math.isnan(v) else f"{v:g}"
