@@ -1,0 +1,64 @@
+"""`convoy-mav upload DIR --connect URL ...`: verified, parallel, restorable mission upload."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+NAME = "upload"
+HELP = "upload each aircraft's mission from a plan directory over MAVLink, verified"
+ORDER = 50
+DESCRIPTION = (
+    "Upload each aircraft's mission from a `plan --out` directory to its autopilot, all vehicles in "
+    "parallel, then download and compare every mission item by item. Before writing, each vehicle's "
+    "current mission is saved as DIR/backups/<name>-sysid<N>-<UTC>.waypoints; a vehicle whose upload "
+    "cannot be completed gets its backup back. Exit 0 only if every vehicle is verified.")
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("plan_dir", metavar="DIR", help="directory written by `convoy-mav plan --out`")
+    p.add_argument("--connect", action="append", default=[], metavar="URL",
+                   help="udpin:0.0.0.0:14550, udpout:HOST:PORT, tcp:HOST:PORT or /dev/ttyACM0,57600; "
+                        "repeat for several links")
+    p.add_argument("--backend", choices=("pymavlink", "mavsdk"), default="pymavlink")
+    p.add_argument("--map", metavar="NAME=SYSID,...", help="aircraft to system id, overriding plan.json")
+    p.add_argument("--signing-key", metavar="KEY",
+                   help="MAVLink 2 signing: a passphrase (SHA-256, as MAVProxy) or 64 hex digits")
+    p.add_argument("--max-home-distance", type=float, default=500.0, metavar="M",
+                   help="refuse a vehicle whose home is farther than this from the plan's launch "
+                        "(metres; 0 skips the check; default 500)")
+    p.add_argument("--attempts", type=int, default=3, help="upload attempts per vehicle (default 3)")
+    p.add_argument("--timeout", type=float, default=5.0, metavar="S",
+                   help="seconds to wait for each vehicle's HEARTBEAT (default 5)")
+    p.add_argument("--dry-run", action="store_true",
+                   help="show what would be sent to whom; write nothing to any vehicle")
+
+
+def run(args: argparse.Namespace) -> int:
+    from convoy_mav.errors import LinkError
+    from convoy_mav.link.signing import parse_signing_key
+    from convoy_mav.link.upload import parse_map, upload_fleet
+
+    if not args.connect and not args.dry_run:
+        raise LinkError("--connect: missing; expected at least one connection string (or --dry-run)")
+    if args.attempts < 1:
+        raise LinkError(f"--attempts {args.attempts}: expected 1 or more")
+    if args.max_home_distance < 0:
+        raise LinkError(f"--max-home-distance {args.max_home_distance:g}: expected >= 0 m")
+    key = parse_signing_key(args.signing_key) if args.signing_key is not None else None
+    if key is not None and args.backend == "mavsdk":
+        raise LinkError("--signing-key needs --backend pymavlink: MAVSDK has no MAVLink 2 signing support")
+    report = upload_fleet(args.plan_dir, args.connect, backend=args.backend, sysid_map=parse_map(args.map),
+                          signing_key=key, home_max_distance_m=args.max_home_distance,
+                          dry_run=args.dry_run, attempts=args.attempts, discover_timeout_s=args.timeout)
+    print(report.table())
+    if report.dry_run:
+        print("dry run: nothing was written to any vehicle")
+        return 0
+    failed = [o for o in report.outcomes if o.status != "verified"]
+    if failed:
+        for o in failed:
+            print(f"convoy-mav upload: error: {o.name} (sysid {o.sysid}) failed: {o.reason}; "
+                  f"it now holds {o.holds}", file=sys.stderr)
+        return 1
+    return 0

@@ -1,0 +1,365 @@
+"""Fleet upload: pre-checks, backups, parallel verified uploads, restore on failure.
+
+Builders compute, runners act: `load_plan_missions` and `resolve_mapping` are pure-ish readers;
+`upload_fleet` owns the sockets (through a backend context manager) and the threads.
+
+Per vehicle, in its own thread:
+  1. download the current mission and save it as `backups/<name>-sysid<N>-<UTC>.waypoints`
+     (atomically) in the plan directory;
+  2. if it already holds the new mission: verified, nothing written (running again is safe);
+  3. upload, download, compare item by item; up to `attempts` times;
+  4. if still not verified: put the backup back (ArduPilot writes non-atomically, so an
+     interrupted upload leaves a mix of old and new), verify that, and report what it holds.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import threading
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from pathlib import Path
+
+from convoy_mav.errors import ConvoyMavError, LinkError
+from convoy_mav.fileio import atomic_write_text
+from convoy_mav.formats import waypoints
+from convoy_mav.geo import distance_m
+from convoy_mav.link.backends import open_backend
+from convoy_mav.link.connection import AUTOPILOT_NAMES, DIALECT_AUTOPILOT
+from convoy_mav.link.errors import MissionAckError, PrecheckError
+from convoy_mav.link.protocol import Timeouts, same_mission
+from convoy_mav.missions.items import MissionItem
+
+# ACK codes that say the vehicle will never take this mission: retrying the same items is useless
+_DEFINITE_REFUSALS = {2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12}
+
+
+@dataclass(frozen=True)
+class AircraftMission:
+    """What goes to one aircraft."""
+
+    name: str
+    sysid: int | None
+    autopilot: str                   # "ardupilot" | "px4"
+    items: tuple[MissionItem, ...]
+
+
+@dataclass(frozen=True)
+class PlanMissions:
+    plan_dir: Path
+    plan: dict
+    aircraft: tuple[AircraftMission, ...]
+
+    @property
+    def launch(self) -> tuple[float, float] | None:
+        la = self.plan.get("launch") or {}
+        lat = la.get("lat_deg", la.get("lat"))
+        lon = la.get("lon_deg", la.get("lon"))
+        return (float(lat), float(lon)) if lat is not None and lon is not None else None
+
+
+def _read_plan_dir(plan_dir: Path) -> tuple[dict, dict[str, list[MissionItem]]]:
+    try:
+        from convoy_mav.export import read_plan_dir      # the exporter's own reader
+    except ImportError:
+        read_plan_dir = None
+    if read_plan_dir is not None:
+        return read_plan_dir(plan_dir)
+    pj = plan_dir / "plan.json"
+    if not pj.is_file():
+        raise LinkError(f"{plan_dir}: no plan.json; expected a directory written by `convoy-mav plan --out`")
+    try:
+        plan = json.loads(pj.read_text())
+    except json.JSONDecodeError as exc:
+        raise LinkError(f"{pj}: not valid JSON ({exc.msg} at line {exc.lineno})") from None
+    missions = {}
+    for ac in plan.get("aircraft", []):
+        wp = plan_dir / ac["files"]["waypoints"]
+        missions[ac["name"]] = waypoints.loads(wp.read_text())
+    return plan, missions
+
+
+def load_plan_missions(plan_dir: str | Path) -> PlanMissions:
+    """plan.json + each aircraft's `.waypoints`, checked for what upload needs."""
+    plan_dir = Path(plan_dir)
+    if not plan_dir.is_dir():
+        raise LinkError(f"{plan_dir}: not a directory; expected the output of `convoy-mav plan --out`")
+    plan, missions = _read_plan_dir(plan_dir)
+    out = []
+    for i, ac in enumerate(plan.get("aircraft", [])):
+        name = ac.get("name")
+        if not name:
+            raise LinkError(f"{plan_dir / 'plan.json'}: aircraft[{i}].name missing")
+        ap = ac.get("autopilot")
+        if ap not in DIALECT_AUTOPILOT:
+            raise LinkError(f"{plan_dir / 'plan.json'}: aircraft[{i}].autopilot is {ap!r}; "
+                            f"expected 'ardupilot' or 'px4'")
+        if name not in missions:
+            raise LinkError(f"{plan_dir}: no mission file for aircraft {name!r}")
+        sysid = ac.get("sysid")
+        out.append(AircraftMission(name, int(sysid) if sysid is not None else None, ap,
+                                   tuple(missions[name])))
+    if not out:
+        raise LinkError(f"{plan_dir / 'plan.json'}: aircraft list is empty")
+    return PlanMissions(plan_dir, plan, tuple(out))
+
+
+def parse_map(text: str | None) -> dict[str, int]:
+    """`--map uav1=3,uav2=4` -> {"uav1": 3, "uav2": 4}."""
+    if not text:
+        return {}
+    out: dict[str, int] = {}
+    for part in text.split(","):
+        name, eq, sid = part.strip().partition("=")
+        if not eq or not name or not sid.strip().isdigit() or not 1 <= int(sid) <= 254:
+            raise LinkError(f"--map {part.strip()!r}: expected NAME=SYSID with SYSID 1..254")
+        out[name.strip()] = int(sid)
+    return out
+
+
+def resolve_mapping(pm: PlanMissions, overrides: dict[str, int],
+                    discovered: Iterable[int] | None = None) -> dict[str, int]:
+    """aircraft name -> sysid: `--map` overrides, then plan.json, then (if every aircraft lacks
+    one) the discovered sysids in ascending order matched to aircraft in plan order."""
+    names = [a.name for a in pm.aircraft]
+    unknown = sorted(set(overrides) - set(names))
+    if unknown:
+        raise PrecheckError(f"--map names {', '.join(unknown)}: not in the plan (aircraft: {', '.join(names)})")
+    mapping = {a.name: overrides.get(a.name, a.sysid) for a in pm.aircraft}
+    if all(v is None for v in mapping.values()) and discovered is not None:
+        found = sorted(discovered)
+        if len(found) != len(names):
+            raise PrecheckError(f"system-id mapping: plan has no sysids and {len(found)} vehicles were heard "
+                                f"({', '.join(map(str, found)) or 'none'}) for {len(names)} aircraft; "
+                                f"give --map NAME=SYSID,...")
+        mapping = dict(zip(names, found))
+    missing = [n for n, v in mapping.items() if v is None]
+    if missing:
+        raise PrecheckError(f"system-id mapping incomplete: no sysid for {', '.join(missing)}; "
+                            f"give --map NAME=SYSID,...")
+    by_sysid: dict[int, list[str]] = {}
+    for n, v in mapping.items():
+        by_sysid.setdefault(v, []).append(n)
+    dup = {s: ns for s, ns in by_sysid.items() if len(ns) > 1}
+    if dup:
+        s, ns = next(iter(dup.items()))
+        raise PrecheckError(f"system-id mapping: sysid {s} given to {', '.join(ns)}; each aircraft needs its own")
+    return mapping  # type: ignore[return-value]
+
+
+@dataclass
+class VehicleOutcome:
+    name: str
+    sysid: int
+    status: str = "pending"          # verified | failed | would-send
+    reason: str = ""
+    holds: str = ""
+    backup: Path | None = None
+    attempts: int = 0
+    elapsed_s: float = 0.0
+
+
+@dataclass
+class FleetUploadReport:
+    outcomes: list[VehicleOutcome] = field(default_factory=list)
+    dry_run: bool = False
+
+    @property
+    def ok(self) -> bool:
+        return all(o.status in ("verified", "would-send") for o in self.outcomes)
+
+    def table(self) -> str:
+        rows = [("aircraft", "sysid", "result", "attempts", "time_s", "detail")]
+        for o in self.outcomes:
+            detail = o.reason if o.status != "verified" else o.holds
+            if o.status == "failed":
+                detail = f"{o.reason}; now holds {o.holds}"
+            rows.append((o.name, str(o.sysid), o.status, str(o.attempts), f"{o.elapsed_s:.2f}", detail))
+        w = [max(len(r[i]) for r in rows) for i in range(5)]
+        return "\n".join("  ".join(c.ljust(w[i]) for i, c in enumerate(r[:5])) + "  " + r[5] for r in rows)
+
+
+def _now_tag() -> str:
+    return datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%S.%fZ")
+
+
+class _Bars:
+    """One tqdm bar per vehicle, quiet when output is not a terminal."""
+
+    def __init__(self, names: list[str], enabled: bool):
+        self.bars = {}
+        if enabled:
+            from tqdm import tqdm
+            for i, n in enumerate(names):
+                self.bars[n] = tqdm(total=1, desc=f"{n:>8}", position=i, leave=True, unit="item",
+                                    bar_format="{desc} {bar} {n_fmt}/{total_fmt} {postfix}")
+
+    def update(self, name: str, phase: str, done: int, total: int) -> None:
+        bar = self.bars.get(name)
+        if bar is None:
+            return
+        bar.total = max(total, 1)
+        bar.n = done
+        bar.set_postfix_str(phase, refresh=False)
+        bar.refresh()
+
+    def close(self) -> None:
+        for bar in self.bars.values():
+            bar.close()
+
+
+def _precheck(pm: PlanMissions, mapping: dict[str, int], vehicles: dict, home_max_distance_m: float
+              ) -> list[str]:
+    """Every reason not to write anything (all vehicles checked, not just the first)."""
+    problems = []
+    launch = pm.launch
+    for ac in pm.aircraft:
+        v = vehicles[mapping[ac.name]]
+        want = DIALECT_AUTOPILOT[ac.autopilot]
+        if v.autopilot != want:
+            problems.append(f"{ac.name} (sysid {v.sysid}): HEARTBEAT autopilot is "
+                            f"{AUTOPILOT_NAMES.get(v.autopilot, v.autopilot)} ({v.autopilot}), the mission is "
+                            f"written for {ac.autopilot} ({want})")
+            continue
+        if launch is not None and home_max_distance_m > 0:
+            home = v.home()
+            if home is None:
+                problems.append(f"{ac.name} (sysid {v.sysid}): no HOME_POSITION (requested with "
+                                f"MAV_CMD_REQUEST_MESSAGE 242 and MAV_CMD_GET_HOME_POSITION); cannot check "
+                                f"its home against the plan's launch point (--max-home-distance 0 skips it)")
+                continue
+            d = distance_m(home[0], home[1], launch[0], launch[1])
+            if d > home_max_distance_m:
+                problems.append(f"{ac.name} (sysid {v.sysid}): home {home[0]:.6f},{home[1]:.6f} is "
+                                f"{d:.0f} m from the plan's launch {launch[0]:.6f},{launch[1]:.6f}; "
+                                f"expected within {home_max_distance_m:g} m")
+    return problems
+
+
+def _describe(items: list[MissionItem] | tuple[MissionItem, ...]) -> str:
+    return f"{len(items)} items"
+
+
+def _run_vehicle(ac: AircraftMission, v, pm: PlanMissions, out: VehicleOutcome, attempts: int,
+                 bar: Callable[[str, int, int], None]) -> None:
+    t0 = time.monotonic()
+    items = list(ac.items)
+    try:
+        # 1. backup
+        bar("backup", 0, 1)
+        old = v.download(lambda d, n: bar("backup", d, n))
+        path = pm.plan_dir / "backups" / f"{ac.name}-sysid{v.sysid}-{_now_tag()}.waypoints"
+        atomic_write_text(path, waypoints.dumps(old))   # an empty mission is a header only
+        out.backup = path
+    except ConvoyMavError as exc:
+        out.status, out.reason = "failed", f"could not read its current mission for a backup: {exc}"
+        out.holds = "its previous mission (nothing was written)"
+        out.elapsed_s = time.monotonic() - t0
+        return
+    if same_mission(items, old, ac.autopilot) is None:
+        out.status, out.holds = "verified", f"new mission ({_describe(items)}), already on board"
+        out.elapsed_s = time.monotonic() - t0
+        bar("verified", 1, 1)
+        return
+    first_error = ""
+    for attempt in range(1, attempts + 1):
+        out.attempts = attempt
+        try:
+            v.upload(items, lambda d, n: bar(f"upload #{attempt}", d, n))
+            got = v.download(lambda d, n: bar("verify", d, n))
+            diff = same_mission(items, got, ac.autopilot)
+            if diff is None:
+                out.status, out.holds = "verified", f"new mission ({_describe(items)})"
+                out.elapsed_s = time.monotonic() - t0
+                bar("verified", 1, 1)
+                return
+            first_error = first_error or f"verify: {diff}"
+        except MissionAckError as exc:
+            first_error = first_error or str(exc)
+            if exc.code in _DEFINITE_REFUSALS:
+                break
+        except ConvoyMavError as exc:
+            first_error = first_error or str(exc)
+    # 4. restore
+    out.status, out.reason = "failed", first_error
+    bar("restoring", 0, 1)
+    try:
+        now = v.download()
+        if same_mission(old, now, ac.autopilot) is None:
+            out.holds = f"its previous mission ({_describe(old)}), unchanged"
+        else:
+            if old:
+                v.upload(old, lambda d, n: bar("restoring", d, n))
+            else:
+                v.clear()
+            now = v.download()
+            diff = same_mission(old, now, ac.autopilot) if old else (
+                None if len(now) <= (1 if ac.autopilot == "ardupilot" else 0) else "not empty")
+            if diff is None:
+                out.holds = f"its previous mission ({_describe(old)}), restored from {out.backup}"
+            else:
+                out.holds = f"UNKNOWN items ({diff}); backup at {out.backup}"
+    except ConvoyMavError as exc:
+        out.holds = f"UNKNOWN items (restore failed: {exc}); backup at {out.backup}"
+    out.elapsed_s = time.monotonic() - t0
+    bar("failed", 0, 1)
+
+
+def upload_fleet(plan_dir: str | Path, connections: list[str], *, backend: str = "pymavlink",
+                 sysid_map: dict[str, int] | None = None, signing_key: bytes | None = None,
+                 home_max_distance_m: float = 500.0, dry_run: bool = False, attempts: int = 3,
+                 discover_timeout_s: float = 5.0, timeouts: Timeouts = Timeouts(),
+                 progress: bool | None = None, out=None) -> FleetUploadReport:
+    """Put each aircraft's mission on its vehicle, verified; see the module docstring.
+
+    Raises PrecheckError (nothing written) if the mapping, dialect or home check fails.
+    Returns a report; `report.ok` is False if any vehicle failed (each says what it holds).
+    """
+    out = out if out is not None else sys.stdout
+    pm = load_plan_missions(plan_dir)
+    overrides = sysid_map or {}
+    if progress is None:
+        progress = hasattr(out, "isatty") and out.isatty()
+    report = FleetUploadReport(dry_run=dry_run)
+    if dry_run and not connections:
+        mapping = resolve_mapping(pm, overrides)
+        for ac in pm.aircraft:
+            report.outcomes.append(VehicleOutcome(ac.name, mapping[ac.name], "would-send",
+                                                  f"{_describe(ac.items)} ({ac.autopilot}), not connected"))
+        return report
+    with open_backend(backend, connections, signing_key=signing_key, timeouts=timeouts) as be:
+        need_discovery = all(ac.sysid is None and ac.name not in overrides for ac in pm.aircraft)
+        discovered = be.discover(timeout_s=min(discover_timeout_s, 3.0)) if need_discovery else None
+        mapping = resolve_mapping(pm, overrides, discovered)
+        vehicles = be.vehicles(mapping.values(), timeout_s=discover_timeout_s)
+        problems = _precheck(pm, mapping, vehicles, home_max_distance_m)
+        if problems:
+            raise PrecheckError("; ".join(problems) + " (nothing was sent)")
+        if dry_run:
+            for ac in pm.aircraft:
+                v = vehicles[mapping[ac.name]]
+                report.outcomes.append(VehicleOutcome(
+                    ac.name, v.sysid, "would-send",
+                    f"{_describe(ac.items)} ({ac.autopilot}) via {v.where}"))
+            return report
+        bars = _Bars([ac.name for ac in pm.aircraft], bool(progress))
+        threads = []
+        try:
+            for ac in pm.aircraft:
+                v = vehicles[mapping[ac.name]]
+                o = VehicleOutcome(ac.name, v.sysid)
+                report.outcomes.append(o)
+                t = threading.Thread(target=_run_vehicle, name=f"upload {ac.name}",
+                                     args=(ac, v, pm, o, attempts,
+                                           lambda ph, d, n, name=ac.name: bars.update(name, ph, d, n)),
+                                     daemon=True)
+                threads.append(t)
+                t.start()
+            for t in threads:
+                t.join()
+        finally:
+            bars.close()
+    return report
