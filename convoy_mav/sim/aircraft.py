@@ -1,0 +1,1002 @@
+"""A simulated fixed-wing autopilot flying a stored mission: the in-the-air half of a fake vehicle.
+
+No sockets and no MAVLink here: the wire side (the vehicle endpoint) stores mission items into an
+``Aircraft`` as ``SimItem``s, sends it commands (arm, mode, start, speed, reposition), advances it
+with ``step(dt_s)`` and turns the returned ``Event``s and the state properties into telemetry.
+
+Two personalities, following the real autopilots (see shared/reference/mavlink-facts.md, §1-3):
+
+ArduPilot (ArduPlane)
+  item 0 is home and execution starts at 1; DO_* items after a NAV item run as soon as that NAV
+  item starts; loiter radius |p3| <= 1 means WP_LOITER_RAD; LOITER_TIME uses WP_LOITER_RAD and
+  only p3 < 0 selects CCW; NAV_DELAY is skipped while armed; loiters with an exit (TURNS, TIME,
+  TO_ALT) leave only when the ground course is within 10 deg of the bearing to the next waypoint,
+  the window widening 10 deg per further lap; the radius L1 aims at is loiter_radius():
+  r * EAS2TAS^2 at the altitude the barometer believes it is at; the mission end switches to RTL.
+PX4 (fixed-wing)
+  no home slot, execution starts at 0; items run strictly in order; the loiter radius is used as
+  given (0 -> NAV_LOITER_RAD); LOITER_TURNS is not executed (PX4 refuses it on upload); NAV_DELAY
+  waits; a loiter's exit heading is only enforced with force-heading and a next waypoint beyond
+  1.2 R; the mission end loiters at the last position. Guidance is the same L1 law with PX4-like
+  tuning (NPFG_PERIOD, NPFG_DAMPING); PX4's NPFG itself is not reproduced.
+
+Physics (kinematics.py) runs at 50 Hz, guidance and mission logic at 10 Hz (ArduPlane's navigate
+rate). Time only advances in ``step``; the same inputs and seed give the same flight.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from convoy_mav import geo
+from convoy_mav.sim import guidance as gd
+from convoy_mav.sim.kinematics import AirframeLimits, DubinsState, Gusts, advance, eas2tas_air
+
+PHYSICS_HZ = 50
+NAV_DIVIDER = 5                  # guidance at PHYSICS_HZ / NAV_DIVIDER = 10 Hz
+TICK_S = 1.0 / PHYSICS_HZ
+NAV_DT_S = TICK_S * NAV_DIVIDER
+
+MODES = ("MANUAL", "AUTO", "GUIDED", "LOITER", "RTL")
+PERSONALITIES = ("ardupilot", "px4")
+
+# MAV_CMD values used here (common.xml)
+CMD_NAV_WAYPOINT = 16
+CMD_NAV_LOITER_UNLIM = 17
+CMD_NAV_LOITER_TURNS = 18
+CMD_NAV_LOITER_TIME = 19
+CMD_NAV_RETURN_TO_LAUNCH = 20
+CMD_NAV_LAND = 21
+CMD_NAV_TAKEOFF = 22
+CMD_NAV_LOITER_TO_ALT = 31
+CMD_NAV_DELAY = 93
+CMD_DO_JUMP = 177
+CMD_DO_CHANGE_SPEED = 178
+NAV_CMD_LIMIT = 95               # MAV_CMD_NAV_LAST: ids below this are NAV commands
+
+_AP_NAMES = {CMD_NAV_WAYPOINT: "WP", CMD_NAV_LOITER_UNLIM: "LoitUnlim",
+             CMD_NAV_LOITER_TURNS: "LoitTurns", CMD_NAV_LOITER_TIME: "LoitTime",
+             CMD_NAV_RETURN_TO_LAUNCH: "RTL", CMD_NAV_LAND: "Land", CMD_NAV_TAKEOFF: "Takeoff",
+             CMD_NAV_LOITER_TO_ALT: "LoitAltitude", CMD_NAV_DELAY: "Delay",
+             CMD_DO_JUMP: "Jump", CMD_DO_CHANGE_SPEED: "ChangeSpeed"}
+
+ARDUPILOT_DEFAULTS: dict[str, float] = {
+    "WP_LOITER_RAD": 60.0,        # m; negative makes CCW the default direction
+    "WP_RADIUS": 90.0,            # m, waypoint acceptance
+    "ROLL_LIMIT_DEG": 45.0,
+    "AIRSPEED_CRUISE": 22.0,      # m/s EAS (formerly TRIM_ARSPD_CM)
+    "AIRSPEED_MIN": 10.0,
+    "AIRSPEED_MAX": 30.0,
+    "MIN_GROUNDSPD": 0.0,         # m/s; DO_CHANGE_SPEED type 1 sets it
+    "TRIM_THROTTLE": 48.0,
+    "NAVL1_PERIOD": 15.0,         # ArduPilot SITL's plane.parm value (firmware default 17)
+    "NAVL1_DAMPING": 0.75,
+    "NAVL1_LIM_BANK": 0.0,
+    "TECS_CLMB_MAX": 5.0,
+    "TECS_SINK_MAX": 5.0,
+    "RTL_ALTITUDE": 100.0,        # m above home
+    "BARO_FIELD_ELV": 0.0,        # field elevation the barometer assumes until it learns one
+    "SIM_ORIGIN_S": 20.0,         # s after boot at which GPS gives the field elevation (if disarmed)
+    "SIM_TURN_EFF": 0.748,        # airframe turn efficiency, calibrated on SITL logs
+    "SIM_AIR_TEMP_C": 30.0,       # simulated air temperature (SITL's)
+}
+
+PX4_DEFAULTS: dict[str, float] = {
+    "NAV_LOITER_RAD": 80.0,       # m (PX4 PR #19408); negative makes CCW the default
+    "NAV_ACC_RAD": 10.0,
+    "FW_R_LIM": 50.0,             # deg
+    "FW_AIRSPD_TRIM": 15.0,
+    "FW_AIRSPD_MIN": 10.0,
+    "FW_AIRSPD_MAX": 30.0,
+    "FW_THR_TRIM": 60.0,
+    "NPFG_PERIOD": 10.0,
+    "NPFG_DAMPING": 0.7,
+    "FW_T_CLMB_MAX": 5.0,
+    "FW_T_SINK_MAX": 5.0,
+    "RTL_RETURN_ALT": 60.0,
+    "SIM_TURN_EFF": 0.748,
+    "SIM_AIR_TEMP_C": 30.0,
+}
+
+
+@dataclass(frozen=True)
+class SimItem:
+    """A stored mission item, as the autopilot keeps it (MISSION_ITEM_INT fields)."""
+
+    seq: int
+    frame: int
+    command: int
+    param1: float
+    param2: float
+    param3: float
+    param4: float
+    x: int                  # latitude, degrees * 1e7
+    y: int                  # longitude, degrees * 1e7
+    z: float                # altitude, metres, datum per frame
+    autocontinue: int = 1
+
+
+@dataclass(frozen=True)
+class Event:
+    """Something that happened during ``step``; the wire side turns it into MAVLink.
+
+    kinds: "reached" (seq: MISSION_ITEM_REACHED), "current" (seq: new MISSION_CURRENT),
+    "text" (severity, text: STATUSTEXT), "mode" (text: new mode, changed by the autopilot itself),
+    "landed" (touchdown after NAV_LAND; the aircraft disarms), "armed" / "disarmed".
+    """
+
+    kind: str
+    seq: int = -1
+    severity: int = 6
+    text: str = ""
+
+
+class _Nav:
+    """What the aircraft is doing laterally right now (one mutable object per aircraft)."""
+
+    __slots__ = ("kind", "seq", "a_e", "a_n", "b_e", "b_n", "c_e", "c_n", "radius_m",
+                 "direction", "alt_m", "hold", "hold_value", "xtrack", "force_heading",
+                 "on_circle", "sum_deg", "last_bearing", "t_start_s", "exiting", "done")
+
+    def __init__(self, kind: str, seq: int = -1):
+        self.kind = kind          # "ground" "takeoff" "line" "loiter" "land" "wings_level"
+        self.seq = seq
+        self.a_e = self.a_n = self.b_e = self.b_n = 0.0
+        self.c_e = self.c_n = 0.0
+        self.radius_m = 0.0
+        self.direction = 1
+        self.alt_m = 0.0
+        self.hold = "unlim"       # "unlim" "turns" "time" "alt" (loiters) / "delay"
+        self.hold_value = 0.0
+        self.xtrack = False
+        self.force_heading = True
+        self.on_circle = False
+        self.sum_deg = 0.0
+        self.last_bearing = 0.0
+        self.t_start_s = -1.0
+        self.exiting = False
+        self.done = False
+
+
+def _same_item(a: SimItem, b: SimItem) -> bool:
+    return (a.command, a.frame, a.x, a.y, a.z, a.param1, a.param2, a.param3, a.param4) == \
+        (b.command, b.frame, b.x, b.y, b.z, b.param1, b.param2, b.param3, b.param4)
+
+
+def _wrap_pi(a: float) -> float:
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+class Aircraft:
+    """A simulated fixed-wing autopilot (ArduPlane or PX4 personality) flying its stored mission.
+
+    Positions: ENU metres from home (``east_m``, ``north_m``, ``relative_alt_m``) and geodetic at
+    the edge (``lat_deg``, ``lon_deg``, ``alt_amsl_m``). ``airspeed_mps`` is equivalent airspeed
+    (what VFR_HUD reports); the aircraft flies at the true airspeed of the simulated air.
+    """
+
+    def __init__(self, *, personality: str, home_lat_deg: float, home_lon_deg: float,
+                 home_alt_amsl_m: float, airspeed_mps: float = 22.0, max_bank_deg: float = 45.0,
+                 wind_speed_mps: float = 0.0, wind_from_deg: float = 0.0, gust_mps: float = 0.0,
+                 params: dict[str, float] | None = None, seed: int = 0,
+                 start_airborne: bool = False, start_alt_m: float = 100.0,
+                 start_heading_deg: float = 0.0, limits: AirframeLimits | None = None):
+        if personality not in PERSONALITIES:
+            raise ValueError(f"personality: got {personality!r}, expected one of {PERSONALITIES}")
+        self.personality = personality
+        self._ap = personality == "ardupilot"
+        self.home_lat_deg = float(home_lat_deg)
+        self.home_lon_deg = float(home_lon_deg)
+        self.home_alt_amsl_m = float(home_alt_amsl_m)
+        p = dict(ARDUPILOT_DEFAULTS if self._ap else PX4_DEFAULTS)
+        if self._ap:
+            p["AIRSPEED_CRUISE"] = float(airspeed_mps)
+            p["ROLL_LIMIT_DEG"] = float(max_bank_deg)
+        else:
+            p["FW_AIRSPD_TRIM"] = float(airspeed_mps)
+            p["FW_R_LIM"] = float(max_bank_deg)
+        if params:
+            p.update({k: float(v) for k, v in params.items()})
+        self.params: dict[str, float] = p
+        self._limits = limits or AirframeLimits()
+        w = float(wind_speed_mps)
+        self._wind_e = -w * math.sin(math.radians(wind_from_deg))   # wind blows *from* that bearing
+        self._wind_n = -w * math.cos(math.radians(wind_from_deg))
+        self._gusts = Gusts(gust_mps, seed)
+
+        self._ticks = 0
+        self._carry_s = 0.0
+        psi = math.radians(90.0 - start_heading_deg)
+        if start_airborne:
+            eas = self._cruise_eas()
+            self._s = DubinsState(up_m=float(start_alt_m), psi_rad=psi, eas_mps=eas,
+                                  tas_mps=eas * self._eas2tas(float(start_alt_m)), airborne=True)
+            self._armed = True
+            self._mode = "LOITER"
+        else:
+            self._s = DubinsState(psi_rad=psi)
+            self._armed = False
+            self._mode = "MANUAL"
+        # autopilot's barometric datum: ArduPlane learns the field elevation from GPS only
+        # while disarmed (so an aircraft armed early keeps BARO_FIELD_ELV, usually 0)
+        self._field_elev_m = self.params.get("BARO_FIELD_ELV", 0.0)
+        self._mission: list[SimItem] = []
+        self._enu: list[tuple[float, float, float] | None] = []
+        self._current_seq = 0
+        self._do_done_upto = -1
+        self._jump_left: dict[int, int] = {}
+        self._nav = _Nav("ground")
+        self._prev_e = 0.0
+        self._prev_n = 0.0
+        self._eas_target = self._cruise_eas()
+        self._alt_target_m = self._s.up_m
+        self._bank_cmd = 0.0
+        self._climb_cmd = 0.0
+        self._events: list[Event] = []
+        self._geo_cache_tick = -1
+        self._geo_cache = (self.home_lat_deg, self.home_lon_deg, self.home_alt_amsl_m)
+        if start_airborne:
+            self._enter_hold_here()
+
+    # ------------------------------------------------------------------ state (read-only)
+    @property
+    def time_s(self) -> float:
+        return self._ticks * TICK_S + self._carry_s
+
+    @property
+    def east_m(self) -> float:
+        return self._s.east_m
+
+    @property
+    def north_m(self) -> float:
+        return self._s.north_m
+
+    @property
+    def relative_alt_m(self) -> float:
+        return self._s.up_m
+
+    def position_geodetic(self) -> tuple[float, float, float]:
+        """(lat_deg, lon_deg, alt_amsl_m), converted once per physics tick through convoy_mav.geo."""
+        if self._geo_cache_tick != self._ticks:
+            s = self._s
+            self._geo_cache = geo.enu2geodetic(s.east_m, s.north_m, s.up_m, self.home_lat_deg,
+                                               self.home_lon_deg, self.home_alt_amsl_m)
+            self._geo_cache_tick = self._ticks
+        return self._geo_cache
+
+    @property
+    def lat_deg(self) -> float:
+        return self.position_geodetic()[0]
+
+    @property
+    def lon_deg(self) -> float:
+        return self.position_geodetic()[1]
+
+    @property
+    def alt_amsl_m(self) -> float:
+        return self.home_alt_amsl_m + self._s.up_m
+
+    @property
+    def heading_deg(self) -> float:
+        """Ground course, compass degrees [0, 360)."""
+        s = self._s
+        if s.vel_east_mps == 0.0 and s.vel_north_mps == 0.0:
+            return self.yaw_deg
+        return math.degrees(math.atan2(s.vel_east_mps, s.vel_north_mps)) % 360.0
+
+    @property
+    def yaw_deg(self) -> float:
+        """Nose (air-relative) heading, compass degrees [0, 360)."""
+        return (90.0 - math.degrees(self._s.psi_rad)) % 360.0
+
+    @property
+    def roll_deg(self) -> float:
+        return math.degrees(self._s.bank_rad)
+
+    @property
+    def pitch_deg(self) -> float:
+        s = self._s
+        return math.degrees(math.atan2(s.climb_mps, s.tas_mps)) if s.tas_mps > 0.5 else 0.0
+
+    @property
+    def airspeed_mps(self) -> float:
+        """Equivalent airspeed (m/s), as an airspeed sensor and VFR_HUD report it."""
+        return self._s.eas_mps
+
+    @property
+    def true_airspeed_mps(self) -> float:
+        return self._s.tas_mps
+
+    @property
+    def groundspeed_mps(self) -> float:
+        return math.hypot(self._s.vel_east_mps, self._s.vel_north_mps)
+
+    @property
+    def vel_north_mps(self) -> float:
+        return self._s.vel_north_mps
+
+    @property
+    def vel_east_mps(self) -> float:
+        return self._s.vel_east_mps
+
+    @property
+    def climb_mps(self) -> float:
+        return self._s.climb_mps
+
+    @property
+    def throttle_pct(self) -> float:
+        if not self._armed:
+            return 0.0
+        s = self._s
+        if not s.airborne:
+            return 100.0 if s.tas_mps > 0.0 or self._nav.kind == "takeoff" else 0.0
+        trim = self.params.get("TRIM_THROTTLE", self.params.get("FW_THR_TRIM", 50.0))
+        thr = trim + 8.0 * s.climb_mps + 5.0 * (self._eas_target - s.eas_mps)
+        return min(max(thr, 0.0), 100.0)
+
+    @property
+    def armed(self) -> bool:
+        return self._armed
+
+    @property
+    def airborne(self) -> bool:
+        return self._s.airborne
+
+    @property
+    def mode(self) -> str:
+        return self._mode
+
+    @property
+    def mission(self) -> list[SimItem]:
+        return list(self._mission)
+
+    @property
+    def current_seq(self) -> int:
+        return self._current_seq
+
+    @property
+    def first_seq(self) -> int:
+        """Where execution starts: 1 on ArduPilot (0 is home), 0 on PX4."""
+        return 1 if self._ap else 0
+
+    @property
+    def wind_east_mps(self) -> float:
+        return self._wind_e + self._gusts.east_mps
+
+    @property
+    def wind_north_mps(self) -> float:
+        return self._wind_n + self._gusts.north_mps
+
+    @property
+    def loiter_center_enu_m(self) -> tuple[float, float] | None:
+        """Centre of the circle being flown (ENU metres from home), None when not circling."""
+        n = self._nav
+        return (n.c_e, n.c_n) if n.kind == "loiter" else None
+
+    @property
+    def loiter_radius_m(self) -> float:
+        """Commanded radius of the circle being flown (before ArduPlane's altitude scaling)."""
+        return self._nav.radius_m if self._nav.kind == "loiter" else 0.0
+
+    @property
+    def loiter_direction(self) -> int:
+        """+1 clockwise, -1 counter-clockwise, 0 when not circling."""
+        return self._nav.direction if self._nav.kind == "loiter" else 0
+
+    # ------------------------------------------------------------------ predictions
+    def loiter_aim_radius_m(self, radius_m: float, alt_m: float | None = None) -> float:
+        """Radius the guidance law aims at for a commanded loiter radius at a relative altitude."""
+        r = abs(radius_m)
+        if not self._ap:
+            return r
+        alt = self._s.up_m if alt_m is None else alt_m
+        return gd.ardupilot_loiter_radius_m(
+            r, baro_alt_amsl_m=alt + self._field_elev_m,
+            loiter_bank_limit_deg=self.params.get("NAVL1_LIM_BANK", 0.0),
+            target_airspeed_mps=self._cruise_eas())
+
+    def expected_loiter_radius_m(self, radius_m: float, alt_m: float | None = None) -> float:
+        """Steady calm-air radius this aircraft will fly for a commanded radius (see guidance)."""
+        alt = self._s.up_m if alt_m is None else alt_m
+        v = self._cruise_eas() * self._eas2tas(alt)
+        return gd.steady_loiter_radius_m(self.loiter_aim_radius_m(radius_m, alt), v,
+                                         period_s=self._period(),
+                                         turn_efficiency=self.params["SIM_TURN_EFF"])
+
+    # ------------------------------------------------------------------ commands
+    def set_mission(self, items: list[SimItem]) -> None:
+        """Replace the stored mission (the full list as this autopilot stores it)."""
+        old = self._mission
+        cur = self._current_seq
+        keep = (self._mode == "AUTO" and cur < len(old) and cur < len(items)
+                and _same_item(old[cur], items[cur]))
+        self._mission = list(items)
+        self._enu = []
+        for it in self._mission:
+            if it.command < NAV_CMD_LIMIT and (it.x != 0 or it.y != 0):
+                e, n, _u = geo.geodetic2enu(it.x / 1e7, it.y / 1e7, self.home_alt_amsl_m,
+                                            self.home_lat_deg, self.home_lon_deg,
+                                            self.home_alt_amsl_m)
+                self._enu.append((e, n, self._rel_alt(it)))
+            else:
+                self._enu.append(None)
+        if keep:
+            return                        # the item being flown is unchanged: carry on flying it
+        self._jump_left = {}
+        if self._current_seq >= len(self._mission):
+            self._current_seq = 0
+        if self._mode == "AUTO":
+            if self._has_mission():
+                self._start_at(max(self._current_seq, self.first_seq))
+            else:
+                self._mission_end()
+
+    def set_current(self, seq: int) -> bool:
+        if self._ap and seq == 0:
+            seq = 1                       # ArduPilot never executes its home slot
+        if not 0 <= seq < len(self._mission):
+            return False
+        self._current_seq = seq
+        if self._mode == "AUTO":
+            self._start_at(seq)
+        else:
+            self._emit(Event("current", seq=seq))
+        return True
+
+    def arm(self, armed: bool) -> bool:
+        if armed == self._armed:
+            return True
+        if not armed and self._s.airborne:
+            return False                  # both autopilots refuse to disarm in flight
+        self._armed = armed
+        self._emit(Event("armed" if armed else "disarmed"))
+        if not armed:
+            self._s.eas_mps = self._s.tas_mps = 0.0
+        return True
+
+    def set_mode(self, mode: str) -> bool:
+        mode = mode.upper()
+        if mode not in MODES:
+            return False
+        if mode == "AUTO":
+            if not self._has_mission():
+                return False
+            self._set_mode("AUTO", announce=False)
+            self._start_at(max(self._current_seq, self.first_seq))
+            return True
+        self._set_mode(mode, announce=False)
+        if mode == "LOITER" or mode == "GUIDED":
+            self._enter_hold_here()
+        elif mode == "RTL":
+            self._enter_rtl()
+        else:
+            self._nav = _Nav("wings_level" if self._s.airborne else "ground")
+        return True
+
+    def start_mission(self) -> bool:
+        """MAV_CMD_MISSION_START: AUTO from the first item."""
+        if not self._has_mission():
+            return False
+        self._jump_left = {}
+        self._set_mode("AUTO", announce=False)
+        self._start_at(self.first_seq)
+        return True
+
+    def change_speed(self, speed_type: int, speed_mps: float, throttle_pct: float = -1.0) -> bool:
+        """MAV_CMD_DO_CHANGE_SPEED with each autopilot's semantics (facts sheet §2)."""
+        p = self.params
+        if self._ap:
+            if throttle_pct is not None and 1.0 <= throttle_pct <= 100.0:
+                p["TRIM_THROTTLE"] = float(throttle_pct)
+            if speed_mps == -2.0:
+                self._eas_target = p["AIRSPEED_CRUISE"]
+                return True
+            if speed_mps < 0.0:
+                return speed_type in (0, 1)
+            if speed_type == 0:
+                if not p["AIRSPEED_MIN"] <= speed_mps <= p["AIRSPEED_MAX"]:
+                    return False
+                self._eas_target = float(speed_mps)
+                return True
+            if speed_type == 1:
+                p["MIN_GROUNDSPD"] = float(speed_mps)    # not a target speed on ArduPlane
+                return True
+            return False
+        if speed_mps == -2.0:
+            self._eas_target = p["FW_AIRSPD_TRIM"]
+            return True
+        if speed_mps > 0.0 and speed_type in (0, 1):     # PX4 does not tell air from ground
+            self._eas_target = min(max(float(speed_mps), p["FW_AIRSPD_MIN"]), p["FW_AIRSPD_MAX"])
+            return True
+        return speed_mps == -1.0
+
+    def reposition(self, lat_deg: float, lon_deg: float, alt_m: float, radius_m: float = 0.0,
+                   ccw: bool = False) -> bool:
+        """MAV_CMD_DO_REPOSITION: GUIDED loiter around a point (alt_m relative to home).
+
+        lat/lon 0 keep the current position; radius_m <= 0 uses the default loiter radius.
+        """
+        if not self._armed or not self._s.airborne:
+            return False
+        if lat_deg == 0.0 and lon_deg == 0.0:
+            e, n = self._s.east_m, self._s.north_m
+        else:
+            e, n, _u = geo.geodetic2enu(lat_deg, lon_deg, self.home_alt_amsl_m, self.home_lat_deg,
+                                        self.home_lon_deg, self.home_alt_amsl_m)
+        self._set_mode("GUIDED", announce=False)
+        r, d = self._default_radius()
+        if radius_m > 0.0:
+            r, d = float(radius_m), (-1 if ccw else 1)
+        self._set_loiter(e, n, r, d, float(alt_m))
+        return True
+
+    # ------------------------------------------------------------------ time
+    def step(self, dt_s: float) -> list[Event]:
+        """Advance simulated time by dt_s; returns what happened, in order."""
+        if dt_s < 0.0:
+            raise ValueError(f"dt_s: got {dt_s}, expected >= 0")
+        total = self._carry_s + dt_s
+        n = int(total / TICK_S + 1e-9)
+        self._carry_s = total - n * TICK_S
+        if self._carry_s < 0.0:
+            self._carry_s = 0.0
+        s, lim = self._s, self._limits
+        for _ in range(n):
+            if self._ticks % NAV_DIVIDER == 0:
+                self._nav_tick()
+            we = self._wind_e + self._gusts.east_mps
+            wn = self._wind_n + self._gusts.north_mps
+            advance(s, lim, TICK_S, bank_cmd_rad=self._bank_cmd, climb_cmd_mps=self._climb_cmd,
+                    eas_cmd_mps=self._eas_cmd(), eas2tas=self._k_tas, wind_east_mps=we,
+                    wind_north_mps=wn)
+            self._ticks += 1
+        ev, self._events = self._events, []
+        return ev
+
+    # ------------------------------------------------------------------ internals
+    _k_tas = 1.0
+
+    def _emit(self, e: Event) -> None:
+        self._events.append(e)
+
+    def _text(self, text: str, severity: int = 6) -> None:
+        self._emit(Event("text", severity=severity, text=text))
+
+    def _set_mode(self, mode: str, *, announce: bool) -> None:
+        if mode != self._mode:
+            self._mode = mode
+            if announce:
+                self._emit(Event("mode", text=mode))
+
+    def _cruise_eas(self) -> float:
+        return self.params["AIRSPEED_CRUISE"] if self._ap else self.params["FW_AIRSPD_TRIM"]
+
+    def _eas2tas(self, rel_alt_m: float) -> float:
+        return eas2tas_air(self.home_alt_amsl_m + rel_alt_m,
+                           self.params.get("SIM_AIR_TEMP_C", self._limits.air_temp_c))
+
+    def _period(self) -> float:
+        return self.params["NAVL1_PERIOD"] if self._ap else self.params["NPFG_PERIOD"]
+
+    def _damping(self) -> float:
+        return self.params["NAVL1_DAMPING"] if self._ap else self.params["NPFG_DAMPING"]
+
+    def _roll_limit_rad(self) -> float:
+        return math.radians(self.params["ROLL_LIMIT_DEG"] if self._ap else self.params["FW_R_LIM"])
+
+    def _eas_cmd(self) -> float:
+        s = self._s
+        if not self._armed:
+            return 0.0
+        if not s.airborne and self._nav.kind != "takeoff":
+            return 0.0
+        return self._eas_cmd_cached
+
+    _eas_cmd_cached = 0.0
+
+    def _default_radius(self) -> tuple[float, int]:
+        r = self.params["WP_LOITER_RAD"] if self._ap else self.params["NAV_LOITER_RAD"]
+        return abs(r), (-1 if r < 0 else 1)
+
+    def _rel_alt(self, it: SimItem) -> float:
+        if it.frame in (0, 5) or (self._ap and it.frame == 2):
+            return it.z - self.home_alt_amsl_m       # AMSL (ArduPilot reads frame 2 as absolute)
+        return it.z                                   # 3/6 relative; 10/11 terrain: flat field
+
+    def _has_mission(self) -> bool:
+        return len(self._mission) > self.first_seq
+
+    def _item_pos(self, seq: int) -> tuple[float, float, float]:
+        p = self._enu[seq]
+        if p is None:                                  # no position: here, at the item's altitude
+            return self._s.east_m, self._s.north_m, self._rel_alt(self._mission[seq])
+        return p
+
+    def _enter_hold_here(self) -> None:
+        r, d = self._default_radius()
+        s = self._s
+        if not s.airborne:
+            self._nav = _Nav("ground")
+            return
+        self._set_loiter(s.east_m, s.north_m, r, d, s.up_m)
+
+    def _enter_rtl(self) -> None:
+        if not self._s.airborne:
+            self._nav = _Nav("ground")
+            return
+        r, d = self._default_radius()
+        alt = self.params["RTL_ALTITUDE"] if self._ap else self.params["RTL_RETURN_ALT"]
+        self._set_loiter(0.0, 0.0, r, d, alt)
+
+    def _set_loiter(self, e: float, n: float, radius_m: float, direction: int, alt_m: float,
+                    seq: int = -1) -> _Nav:
+        nav = _Nav("loiter", seq)
+        nav.c_e, nav.c_n = e, n
+        nav.radius_m = radius_m
+        nav.direction = direction
+        nav.alt_m = alt_m
+        self._alt_target_m = alt_m
+        self._nav = nav
+        return nav
+
+    # --- mission sequencing
+    def _start_at(self, seq: int) -> None:
+        """Begin executing at seq (following jumps, running DO items per personality)."""
+        guard = 0
+        while guard < 1000:
+            guard += 1
+            if seq >= len(self._mission):
+                self._mission_end()
+                return
+            it = self._mission[seq]
+            if it.command == CMD_DO_JUMP:
+                target = self._jump(seq, it)
+                if target is not None:
+                    seq = target
+                    continue
+                seq += 1
+                continue
+            if it.command >= NAV_CMD_LIMIT:            # DO_* / CONDITION_* before a NAV item
+                if not self._ap:
+                    self._set_current(seq)
+                self._run_do(it)
+                if not self._ap:
+                    self._emit(Event("reached", seq=seq))
+                seq += 1
+                continue
+            if self._begin_nav(seq, it):
+                if self._ap:                            # ArduPlane runs the DO items that follow now
+                    k = seq + 1
+                    while k < len(self._mission) and self._mission[k].command >= NAV_CMD_LIMIT \
+                            and self._mission[k].command != CMD_DO_JUMP:
+                        self._run_do(self._mission[k])
+                        k += 1
+                    self._do_done_upto = k - 1
+                else:
+                    self._do_done_upto = seq
+                return
+            seq += 1                                    # skipped (unsupported / instant) item
+        self._mission_end()
+
+    def _jump(self, seq: int, it: SimItem) -> int | None:
+        repeat = int(it.param2)
+        left = self._jump_left.get(seq, repeat)
+        if repeat >= 0 and left <= 0:
+            return None
+        if repeat >= 0:
+            self._jump_left[seq] = left - 1
+        target = int(it.param1)
+        if not 0 <= target < len(self._mission) or (self._ap and target == 0):
+            return None
+        return target
+
+    def _set_current(self, seq: int) -> None:
+        if seq != self._current_seq:
+            self._current_seq = seq
+        self._emit(Event("current", seq=seq))
+
+    def _run_do(self, it: SimItem) -> None:
+        if it.command == CMD_DO_CHANGE_SPEED:
+            self.change_speed(int(it.param1), it.param2, it.param3)
+
+    def _begin_nav(self, seq: int, it: SimItem) -> bool:
+        """Start a NAV item. False if the item completes at once (the caller moves on)."""
+        cmd = it.command
+        ap = self._ap
+        s = self._s
+        self._set_current(seq)
+        if ap:
+            self._text(f"Mission: {seq} {_AP_NAMES.get(cmd, str(cmd))}")
+        if cmd == CMD_NAV_TAKEOFF:
+            nav = _Nav("takeoff", seq)
+            nav.alt_m = self._rel_alt(it)
+            nav.a_e, nav.a_n = s.east_m, s.north_m
+            if ap or self._enu[seq] is None:            # ArduPlane: climb on the current heading
+                nav.b_e = s.east_m + 10000.0 * math.cos(s.psi_rad)
+                nav.b_n = s.north_m + 10000.0 * math.sin(s.psi_rad)
+            else:                                       # PX4: toward the item's position
+                nav.b_e, nav.b_n, _ = self._item_pos(seq)
+            if s.airborne and s.up_m >= nav.alt_m:
+                return self._complete_now(seq)
+            self._alt_target_m = nav.alt_m
+            self._nav = nav
+            return True
+        if not s.airborne:
+            self._nav = _Nav("ground", seq)             # waits on the ground (no takeoff item)
+            return True
+        if cmd == CMD_NAV_WAYPOINT:
+            nav = _Nav("line", seq)
+            nav.a_e, nav.a_n = self._prev_e, self._prev_n
+            nav.b_e, nav.b_n, nav.alt_m = self._item_pos(seq)
+            if math.hypot(nav.b_e - nav.a_e, nav.b_n - nav.a_n) < 1.0:
+                nav.a_e, nav.a_n = s.east_m, s.north_m
+            self._alt_target_m = nav.alt_m
+            self._nav = nav
+            return True
+        if cmd in (CMD_NAV_LOITER_UNLIM, CMD_NAV_LOITER_TURNS, CMD_NAV_LOITER_TIME,
+                   CMD_NAV_LOITER_TO_ALT):
+            if cmd == CMD_NAV_LOITER_TURNS and not ap:
+                self._text(f"Mission item {seq}: LOITER_TURNS unsupported", 4)
+                return self._complete_now(seq)
+            e, n, alt = self._item_pos(seq)
+            r, d = self._loiter_radius_dir(it)
+            nav = self._set_loiter(e, n, r, d, alt, seq)
+            nav.hold = {CMD_NAV_LOITER_UNLIM: "unlim", CMD_NAV_LOITER_TURNS: "turns",
+                        CMD_NAV_LOITER_TIME: "time", CMD_NAV_LOITER_TO_ALT: "alt"}[cmd]
+            nav.hold_value = it.param1
+            nav.xtrack = (it.param4 > 0.0) if cmd != CMD_NAV_LOITER_UNLIM else False
+            if ap:
+                nav.force_heading = True                # ArduPlane always waits for the heading
+            else:
+                nav.force_heading = (it.param1 if cmd == CMD_NAV_LOITER_TO_ALT
+                                     else it.param2) != 0.0
+            return True
+        if cmd == CMD_NAV_RETURN_TO_LAUNCH:
+            self._enter_rtl()
+            self._nav.seq = seq
+            self._nav.hold = "rtl"
+            return True
+        if cmd == CMD_NAV_LAND:
+            nav = _Nav("land", seq)
+            nav.a_e, nav.a_n = self._prev_e, self._prev_n
+            nav.b_e, nav.b_n, _alt = self._item_pos(seq)
+            nav.alt_m = 0.0
+            self._nav = nav
+            return True
+        if cmd == CMD_NAV_DELAY:
+            if ap and self._armed:
+                return self._complete_now(seq)          # ArduPlane: "don't delay while armed"
+            r, d = self._default_radius()
+            nav = self._set_loiter(s.east_m, s.north_m, r, d, s.up_m, seq)
+            nav.hold = "delay"
+            nav.hold_value = it.param1
+            nav.t_start_s = self.time_s
+            return True
+        return self._complete_now(seq)                  # unknown NAV command: skipped
+
+    def _complete_now(self, seq: int) -> bool:
+        self._emit(Event("reached", seq=seq))
+        return False
+
+    def _loiter_radius_dir(self, it: SimItem) -> tuple[float, int]:
+        cmd = it.command
+        dr, dd = self._default_radius()
+        if self._ap:
+            if cmd == CMD_NAV_LOITER_TIME:              # "no room for radius": WP_LOITER_RAD
+                return dr, (-1 if it.param3 < 0.0 else dd)
+            raw = it.param2 if cmd == CMD_NAV_LOITER_TO_ALT else it.param3
+            if abs(raw) <= 1.0:
+                return dr, (-1 if raw < 0.0 else dd)
+            return abs(raw), (-1 if raw < 0.0 else 1)
+        raw = it.param2 if cmd == CMD_NAV_LOITER_TO_ALT else it.param3
+        if raw == 0.0:
+            return dr, dd
+        return abs(raw), (-1 if raw < 0.0 else 1)
+
+    def _nav_finished(self) -> None:
+        """The current NAV item is complete: report it and move on."""
+        nav = self._nav
+        seq = nav.seq
+        self._emit(Event("reached", seq=seq))
+        if nav.kind == "loiter" and nav.xtrack:
+            self._prev_e, self._prev_n = self._s.east_m, self._s.north_m
+        elif nav.kind == "loiter":
+            self._prev_e, self._prev_n = nav.c_e, nav.c_n
+        elif nav.kind in ("line", "land"):
+            self._prev_e, self._prev_n = nav.b_e, nav.b_n
+        else:
+            self._prev_e, self._prev_n = self._s.east_m, self._s.north_m
+        self._start_at(max(self._do_done_upto, seq) + 1)
+
+    def _mission_end(self) -> None:
+        if self._ap:
+            self._text("Mission complete, changing mode to RTL")
+            self._set_mode("RTL", announce=True)
+            self._enter_rtl()
+        else:
+            self._text("Mission finished, loitering")
+            self._enter_hold_here()
+
+    def _next_nav_pos(self, after: int) -> tuple[float, float] | None:
+        k = after + 1
+        guard = 0
+        while k < len(self._mission) and guard < 1000:
+            guard += 1
+            it = self._mission[k]
+            if it.command == CMD_DO_JUMP:
+                t = int(it.param1)
+                left = self._jump_left.get(k, int(it.param2))
+                if 0 <= t < len(self._mission) and (int(it.param2) < 0 or left > 0):
+                    k = t
+                    continue
+            elif it.command < NAV_CMD_LIMIT and self._enu[k] is not None:
+                return self._enu[k][0], self._enu[k][1]
+            k += 1
+        return None
+
+    # --- the 10 Hz loop
+    def _nav_tick(self) -> None:
+        s = self._s
+        self._gusts.update(NAV_DT_S)
+        self._k_tas = self._eas2tas(s.up_m)
+        p = self.params
+        if self._ap and not self._armed and self.time_s >= p.get("SIM_ORIGIN_S", 20.0):
+            self._field_elev_m = self.home_alt_amsl_m  # GPS origin known while still disarmed
+        eas_t = self._eas_target
+        if self._ap and p.get("MIN_GROUNDSPD", 0.0) > 0.0:
+            deficit = p["MIN_GROUNDSPD"] - math.hypot(s.vel_east_mps, s.vel_north_mps)
+            if deficit > 0.0:
+                eas_t = min(eas_t + deficit, p["AIRSPEED_MAX"])
+        self._eas_cmd_cached = eas_t
+        nav = self._nav
+        kind = nav.kind
+        lat_acc = 0.0
+        if kind == "loiter":
+            lat_acc = self._loiter_tick(nav)
+        elif kind == "line":
+            lat_acc = gd.l1_waypoint(s.east_m, s.north_m, s.vel_east_mps, s.vel_north_mps,
+                                     nav.a_e, nav.a_n, nav.b_e, nav.b_n,
+                                     self._period(), self._damping())
+            if self._mode == "AUTO" and self._wp_reached(nav):
+                self._nav_finished()
+        elif kind == "takeoff":
+            lat_acc = self._takeoff_tick(nav)
+        elif kind == "land":
+            lat_acc = self._land_tick(nav)
+        self._bank_cmd = gd.roll_for_lateral_accel_rad(lat_acc, self._roll_limit_rad()) \
+            if s.airborne else 0.0
+        if kind != "takeoff":
+            climb_max = p.get("TECS_CLMB_MAX", p.get("FW_T_CLMB_MAX", 5.0))
+            sink_max = p.get("TECS_SINK_MAX", p.get("FW_T_SINK_MAX", 5.0))
+            c = 0.2 * (self._alt_target_m - s.up_m)      # TECS-like 5 s height time constant
+            self._climb_cmd = min(max(c, -sink_max), climb_max)
+            if kind == "land":
+                self._climb_cmd = -min(sink_max, 2.0)
+
+    def _takeoff_tick(self, nav: _Nav) -> float:
+        s = self._s
+        p = self.params
+        climb_max = p.get("TECS_CLMB_MAX", p.get("FW_T_CLMB_MAX", 5.0))
+        if not self._armed:
+            self._climb_cmd = 0.0
+            return 0.0
+        if not s.airborne:
+            vmin = p["AIRSPEED_MIN"] if self._ap else p["FW_AIRSPD_MIN"]
+            if s.eas_mps >= 1.2 * vmin:
+                s.airborne = True                      # rotate
+            self._climb_cmd = 0.0
+            return 0.0
+        self._climb_cmd = climb_max
+        if s.up_m >= nav.alt_m:
+            if self._ap:
+                self._text(f"Takeoff complete at {s.up_m:.2f}m")
+            self._alt_target_m = nav.alt_m
+            self._nav_finished()
+            return 0.0
+        return gd.l1_waypoint(s.east_m, s.north_m, s.vel_east_mps, s.vel_north_mps,
+                              nav.a_e, nav.a_n, nav.b_e, nav.b_n, self._period(), self._damping())
+
+    def _land_tick(self, nav: _Nav) -> float:
+        s = self._s
+        if s.up_m <= 0.0:
+            s.up_m = 0.0
+            s.airborne = False
+            s.climb_mps = 0.0
+            self._emit(Event("landed", seq=nav.seq))
+            self._emit(Event("reached", seq=nav.seq))
+            self._armed = False
+            self._emit(Event("disarmed"))
+            self._nav = _Nav("ground", nav.seq)
+            return 0.0
+        return gd.l1_waypoint(s.east_m, s.north_m, s.vel_east_mps, s.vel_north_mps,
+                              nav.a_e, nav.a_n, nav.b_e, nav.b_n, self._period(), self._damping())
+
+    def _wp_reached(self, nav: _Nav) -> bool:
+        s = self._s
+        de, dn = nav.b_e - s.east_m, nav.b_n - s.north_m
+        dist = math.hypot(de, dn)
+        gs = math.hypot(s.vel_east_mps, s.vel_north_mps)
+        l1 = gd.l1_distance_m(self._period(), self._damping(), max(gs, 0.1))
+        if self._ap:
+            acc = min(self.params["WP_RADIUS"] * self._k_tas ** 2, l1)   # turn_distance()
+        else:
+            acc = max(self.params["NAV_ACC_RAD"], l1)
+        if dist <= acc:
+            return True
+        abx, aby = nav.b_e - nav.a_e, nav.b_n - nav.a_n
+        ab = math.hypot(abx, aby)
+        if ab < 1e-6:
+            return False
+        return (s.east_m - nav.b_e) * abx + (s.north_m - nav.b_n) * aby > 0.0   # past finish line
+
+    def _loiter_tick(self, nav: _Nav) -> float:
+        s = self._s
+        aim = self.loiter_aim_radius_m(nav.radius_m)
+        lat_acc, on_circle = gd.l1_loiter(s.east_m, s.north_m, s.vel_east_mps, s.vel_north_mps,
+                                          nav.c_e, nav.c_n, aim, nav.direction,
+                                          self._period(), self._damping())
+        # laps: swept bearing from the centre, counted from the first tick on the circle
+        bearing = math.atan2(s.north_m - nav.c_n, s.east_m - nav.c_e)
+        if nav.on_circle:
+            nav.sum_deg += math.degrees(_wrap_pi(bearing - nav.last_bearing)) * -nav.direction
+        elif on_circle:
+            nav.on_circle = True
+            nav.sum_deg = 0.0
+            if nav.t_start_s < 0.0:
+                nav.t_start_s = self.time_s
+        nav.last_bearing = bearing
+        if self._mode == "AUTO" and nav.seq >= 0:
+            self._loiter_verify(nav)
+        return lat_acc
+
+    def _loiter_verify(self, nav: _Nav) -> None:
+        s = self._s
+        hold = nav.hold
+        if hold == "unlim":
+            return
+        if hold == "rtl":                                 # mission RTL item: done once circling
+            if nav.on_circle:
+                self._nav_finished()
+            return
+        if not nav.exiting:
+            if hold == "delay":
+                if self.time_s - nav.t_start_s >= nav.hold_value:
+                    self._nav_finished()
+                return
+            if not nav.on_circle:
+                return
+            if hold == "turns":
+                done = nav.sum_deg > 360.0 * max(nav.hold_value, 0.0) and nav.sum_deg > 0.0
+            elif hold == "time":
+                done = self.time_s - nav.t_start_s >= nav.hold_value
+            else:                                         # "alt"
+                done = abs(s.up_m - nav.alt_m) < 5.0
+            if not done:
+                return
+            nav.exiting = True
+            nav.sum_deg = 0.0                             # the exit window counts laps from here
+        target = self._next_nav_pos(max(self._do_done_upto, nav.seq))
+        if target is None:
+            self._nav_finished()
+            return
+        te, tn = target
+        d_centre = math.hypot(te - nav.c_e, tn - nav.c_n)
+        r = nav.radius_m
+        if self._ap:
+            if d_centre < 0.99 * r:
+                self._nav_finished()
+                return
+            margin = 20.0 if d_centre < 1.05 * r else 10.0
+            window = margin + 10.0 * math.floor(abs(nav.sum_deg) / 360.0)
+        else:
+            if not nav.force_heading or d_centre <= 1.2 * r:
+                self._nav_finished()
+                return
+            window = 10.0
+        if s.vel_east_mps == 0.0 and s.vel_north_mps == 0.0:
+            return
+        course = math.atan2(s.vel_north_mps, s.vel_east_mps)
+        bearing = math.atan2(tn - s.north_m, te - s.east_m)
+        if abs(math.degrees(_wrap_pi(bearing - course))) <= window:
+            self._nav_finished()
