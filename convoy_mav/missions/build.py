@@ -1,0 +1,234 @@
+"""Plan -> every aircraft's timed flight and its mission in its autopilot's dialect (pure).
+
+`build_fleet(plan)` lays out and times all flights (`timeline.plan_flight`), picks the common join
+time, gives aircraft whose transit tracks would come closer than the plan's min_separation_m
+distinct transit altitude layers, and reports the closest predicted approach.
+`build_missions(plan)` turns that into MissionItem lists (ardupilot.py / px4.py) and checks
+each against what its autopilot can fly (`validate`).
+
+Two timing forms share one geometry and one timeline:
+- "mission" (a): every aircraft starts its mission at T0; the staging hold (ArduPlane
+  LOITER_TURNS k, PX4 LOITER_TIME) ends by itself at the exit point E at t_exit.
+- "release" (b): the staging hold is LOITER_UNLIM (waits for ever, never a clock that can wait a
+  day); the ground sets the current item to the join waypoint at T0 + release_s (= t_exit, when
+  the aircraft is nominally at E). The schedule lists release_s per aircraft.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+from convoy_mav.errors import MissionError
+from convoy_mav.geo import geodetic2enu
+from convoy_mav.missions import timeline as tl
+from convoy_mav.missions.items import MissionItem
+from convoy_mav.planner.wind import wind_vector_mps
+
+TIMINGS = ("mission", "release")
+
+
+@dataclass(frozen=True)
+class Fleet:
+    """All flights of a plan, with the common times and the separation found."""
+
+    flights: tuple[tl.Flight, ...]
+    t_join_s: float            # common join time, seconds after T0
+    t_entry_s: float           # first entry of aircraft 0 (T_entry); aircraft i at + i*lap/N
+    lap_s: float
+    separation: tl.Separation | None
+    transit_layers: tuple[int, ...]
+    options: tl.Options
+    warnings: tuple[str, ...]
+
+
+def _get(obj, path: str, default=None):
+    for part in path.split("."):
+        if obj is None or not hasattr(obj, part):
+            return default
+        obj = getattr(obj, part)
+    return default if obj is None else obj
+
+
+def min_turn_radius_m(plan) -> float:
+    """The tightest ground circle the aircraft can hold in the plan's wind (from the scenario)."""
+    if getattr(plan, "min_turn_radius_m", 0.0):
+        return float(plan.min_turn_radius_m)
+    sc = plan.scenario
+    bank = _get(sc, "aircraft.max_bank_deg")
+    v = float(_get(sc, "aircraft.airspeed_mps", plan.aircraft[0].airspeed_mps))
+    w = float(_get(sc, "wind.speed_mps", 0.0))
+    if bank:
+        return (v + w) ** 2 / (9.80665 * math.tan(math.radians(float(bank))))
+    given = _get(sc, "aircraft.turn_radius_m")
+    return float(given) if given else float(plan.turn_radius_m)
+
+
+def options_from_plan(plan, **overrides) -> tl.Options:
+    """Builder options from the plan's scenario (wind, separation, takeoff), then overrides."""
+    sc = plan.scenario
+    we, wn = wind_vector_mps(float(_get(sc, "wind.speed_mps", 0.0)), float(_get(sc, "wind.from_deg", 0.0)))
+    kw = dict(
+        takeoff=bool(_get(sc, "aircraft.takeoff", True)),
+        min_separation_m=float(_get(sc, "plan.min_separation_m", 50.0)),
+        layer_step_m=float(_get(sc, "plan.layer_spacing_m", 0.0)) or None,
+        wind_e_mps=we, wind_n_mps=wn,
+        turn_radius_m=min_turn_radius_m(plan),
+    )
+    kw.update(overrides)
+    return tl.Options(**kw)
+
+
+def _launch_enu(plan) -> tuple[float, float]:
+    e, n, _u = geodetic2enu(plan.launch_lat_deg, plan.launch_lon_deg, plan.launch_alt_amsl_m,
+                            plan.convoy_lat_deg, plan.convoy_lon_deg, plan.convoy_alt_amsl_m)
+    return e, n
+
+
+def _sign(direction: str) -> int:
+    return 1 if direction == "ccw" else -1
+
+
+def _dialect(ap):
+    from convoy_mav.missions import ardupilot, px4
+
+    d = {"ardupilot": ardupilot, "px4": px4}.get(ap.autopilot)
+    if d is None:
+        raise MissionError(f"{ap.name}: autopilot {ap.autopilot!r}; expected 'ardupilot' or 'px4'")
+    return d
+
+
+def _flight(plan, ap, opts: tl.Options, t_join: float, transit_alt: float) -> tl.Flight:
+    if ap.radius_m < opts.turn_radius_m - 1e-6:
+        raise MissionError(f"{ap.name} item NAV_LOITER_UNLIM: radius {ap.radius_m:.1f} m is below the "
+                           f"aircraft's turn radius {opts.turn_radius_m:.1f} m; expected >= it")
+    return tl.plan_flight(index=ap.index, name=ap.name, launch=_launch_enu(plan),
+                          circle_center=(ap.center_e_m, ap.center_n_m),
+                          circle_radius_m=_dialect(ap).commanded_radius_m(ap.radius_m),
+                          direction=_sign(ap.direction), airspeed_mps=ap.airspeed_mps,
+                          phase_rad=ap.phase_rad, circle_alt_m=ap.altitude_m,
+                          transit_alt_m=transit_alt, t_join_s=t_join, r_m=plan.sensor_radius_m,
+                          opts=opts)
+
+
+def _join_time(plan, m: int, lead_frac: float) -> tuple[float, float]:
+    """(t_J, T_entry) for cycle m: aircraft 0's first entry after joining is T_entry."""
+    lap = plan.lap_s
+    offs = [ap.entry_offset_s for ap in plan.aircraft]
+    o0 = offs[0]
+    rel = sorted((o - o0) % lap for o in offs)
+    gap = lap - rel[-1] if len(rel) > 1 else lap       # window between the last and aircraft 0
+    t_entry = o0 + m * lap
+    return t_entry - lead_frac * gap, t_entry
+
+
+def build_fleet(plan, opts: tl.Options | None = None) -> Fleet:
+    """Time every aircraft's flight; raise transit layers where tracks come too close."""
+    if opts is None:
+        opts = options_from_plan(plan)
+    if not plan.aircraft:
+        raise MissionError("plan has no aircraft; expected at least one")
+    wind = (opts.wind_e_mps, opts.wind_n_mps)
+    step = opts.layer_step_m or opts.min_separation_m
+    clear = opts.launch_clear_m if opts.launch_clear_m is not None else \
+        opts.min_separation_m + max(ap.radius_m for ap in plan.aircraft)
+    warnings: list[str] = []
+    # the earliest cycle in which every aircraft can reach its join point
+    flights = None
+    for m in range(0, 200):
+        t_join, t_entry = _join_time(plan, m, opts.join_lead_frac)
+        if t_join <= 0:
+            continue
+        try:
+            flights = [_flight(plan, ap, opts, t_join, ap.altitude_m) for ap in plan.aircraft]
+            break
+        except MissionError as exc:
+            if "cannot reach" not in str(exc):
+                raise
+    if flights is None:
+        raise MissionError("no join time within 200 laps reaches every circle; check the launch position")
+    # transit layers: greedy, in aircraft order, lowest layer clearing every earlier aircraft
+    layers = [0] * len(flights)
+    t_end = max(f.t_join_s for f in flights) + 5.0
+    for i in range(1, len(flights)):
+        for layer in range(0, opts.max_layers + 1):
+            alt = plan.aircraft[i].altitude_m + layer * step
+            cand = flights[i] if layer == 0 else _flight(plan, plan.aircraft[i], opts, t_join, alt)
+            sep = tl.min_separation([*flights[:i], cand], wind, t_end_s=t_end, launch_clear_m=clear,
+                                    pairs_with=len(flights[:i]), before_join_only=True)
+            if sep is None or sep.min_m >= opts.min_separation_m:
+                flights[i], layers[i] = cand, layer
+                break
+        else:
+            warnings.append(f"{plan.aircraft[i].name}: no transit layer up to {opts.max_layers} clears "
+                            f"min_separation_m {opts.min_separation_m:g} m")
+    sep = tl.min_separation(flights, wind, t_end_s=max(f.t_join_s for f in flights) + plan.lap_s,
+                            launch_clear_m=clear)
+    if sep is not None and sep.min_m < opts.min_separation_m:
+        warnings.append(f"closest predicted approach {sep.min_m:.1f} m between {sep.pair[0]} and "
+                        f"{sep.pair[1]} at t={sep.t_s:.0f} s is below min_separation_m "
+                        f"{opts.min_separation_m:g} m")
+    for f in flights:
+        lap_c = tl.circle_track(f.circle_center, f.circle_radius_m, f.direction, f.airspeed_mps, wind).lap_s
+        if abs(lap_c - plan.lap_s) > 0.01 * plan.lap_s:
+            warnings.append(f"{f.name}: circle lap {lap_c:.1f} s differs from the plan's {plan.lap_s:.1f} s")
+    return Fleet(flights=tuple(flights), t_join_s=t_join, t_entry_s=t_entry, lap_s=plan.lap_s,
+                 separation=sep, transit_layers=tuple(layers), options=opts, warnings=tuple(warnings))
+
+
+# --- dialect checks --------------------------------------------------------------------------
+
+def validate(items: list[MissionItem], *, dialect, name: str, opts: tl.Options) -> None:
+    """Refuse what the autopilot cannot fly: MissionError naming the aircraft and the item."""
+    if len(items) > opts.max_items:
+        raise MissionError(f"{name}: {len(items)} mission items exceed the capacity max_items="
+                           f"{opts.max_items}; expected at most {opts.max_items}")
+    for k, it in enumerate(items):
+        where = f"{name} item {it.seq} ({dialect.command_name(it.command)})"
+        if it.seq != k:
+            raise MissionError(f"{where}: seq {it.seq} at position {k}; expected {k}")
+        dialect.check_item(it, where)
+        if dialect.has_position(it.command) and not (dialect.HOME_SEQ == 0 and it.seq == 0):
+            lo = 0.0 if it.command == dialect.NAV_TAKEOFF else opts.min_alt_m
+            if not (lo <= it.z <= opts.max_alt_m) or (it.command == dialect.NAV_TAKEOFF and it.z <= 0):
+                raise MissionError(f"{where}: altitude {it.z:.1f} m is outside the limits "
+                                   f"[{opts.min_alt_m:g}, {opts.max_alt_m:g}] m relative to home")
+
+
+def build_missions(plan, *, timing: str = "mission", opts: tl.Options | None = None,
+                   fleet: Fleet | None = None) -> tuple[Fleet, dict[str, list[MissionItem]], dict[str, dict]]:
+    """Every aircraft's mission: (fleet, {name: items}, {name: {event: seq}})."""
+    if timing not in TIMINGS:
+        raise MissionError(f"timing {timing!r}; expected one of {', '.join(TIMINGS)}")
+    if fleet is None:
+        fleet = build_fleet(plan, opts)
+    opts = fleet.options
+    missions: dict[str, list[MissionItem]] = {}
+    seqs: dict[str, dict] = {}
+    for ap, f in zip(plan.aircraft, fleet.flights):
+        dialect = _dialect(ap)
+        items, where = dialect.build(plan, ap, f, opts, timing=timing)
+        lo, hi = _get(plan.scenario, "aircraft.min_airspeed_mps"), _get(plan.scenario, "aircraft.max_airspeed_mps")
+        if (lo is not None and ap.airspeed_mps < lo) or (hi is not None and ap.airspeed_mps > hi):
+            raise MissionError(f"{ap.name} item {where['speed']} (DO_CHANGE_SPEED): airspeed "
+                               f"{ap.airspeed_mps:g} m/s outside [{lo}, {hi}] m/s")
+        validate(items, dialect=dialect, name=ap.name, opts=opts)
+        missions[ap.name] = items
+        seqs[ap.name] = where
+    return fleet, missions, seqs
+
+
+def schedule(fleet: Fleet, seqs: dict[str, dict]) -> list[dict]:
+    """Release schedule for ground-coordinated starts (form b), one entry per aircraft."""
+    out = []
+    for f in fleet.flights:
+        out.append({"name": f.name, "start_s": 0.0, "release_s": round(f.t_exit_s, 3),
+                    "release_seq": seqs[f.name]["join"], "release_at_e_m": round(f.exit[0], 2),
+                    "release_at_n_m": round(f.exit[1], 2),
+                    "join_s": round(f.t_join_s, 3), "first_entry_s": round(f.entry_times_s[0], 3)
+                    if f.entry_times_s else None})
+    return out
+
+
+def with_transit_alt(f: tl.Flight, alt_m: float) -> tl.Flight:
+    return replace(f, transit_alt_m=alt_m)

@@ -1,0 +1,429 @@
+"""Each aircraft's flight from mission start to its protection circle, timed with the geometry it flies.
+
+This is the dialect-free half of mission building (pure, no I/O). For aircraft i the path is
+
+    launch L --(takeoff/climb, straight)--> A --(staging circle S_i, k laps)--> E --(leg, straight)--> J
+         --> protection circle (loiter unlimited)
+
+- J_i is where aircraft i joins its protection circle: the point its plan slot occupies at the
+  common join time t_J (the slot's phase carried forward with the wind-aware circle timing), so
+  joining there puts it exactly on its schedule: first entry into the convoy disk at
+  T_entry + i*lap/N (section IV).
+- The leg E->J lies on the circle's tangent at J, so the join is tangential.
+- The staging circle S_i (radius R_s, same turn direction) touches that tangent line at E, a
+  distance leg_m behind J. The aircraft arrives on S_i tangentially at A (the line L->A is the
+  tangent from the launch point), circles, and leaves at E heading straight for J.
+- The staging hold is exact on both autopilots because its END is geometric, not a clock:
+  ArduPlane leaves LOITER_TURNS after k turns only once its course points at the next waypoint
+  (verify_loiter_heading), i.e. at E; PX4 leaves LOITER_TIME with heading_required=1 and
+  xtrack=1 on the tangent toward the next waypoint, i.e. at E. The continuous part of the delay
+  is taken up by the leg length leg_m (solved numerically), the whole laps by k. The timer or
+  turn counter only has to expire somewhere in the half lap before E, so it is robust to where
+  exactly the autopilot decides the circle was "reached" (within +-half a staging lap).
+
+Times are integrated along the same geometry in the plan's wind: straight legs at the groundspeed
+for their course, circles with `planner.wind.CircleTrack` (the planner's own timing).
+
+Frame: ENU metres about the convoy, angles CCW from east (radians); times in seconds after T0.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from functools import lru_cache
+
+import numpy as np
+
+from convoy_mav.errors import MissionError
+from convoy_mav.planner.wind import TWO_PI, CircleTrack, groundspeed_mps
+
+# ArduPlane's exit window (verify_loiter_heading): course within 10 deg of the bearing to the
+# next waypoint. Leaving that much before E shortens the path by about R_s*(a - sin a) + ...
+EXIT_WINDOW_RAD = math.radians(10.0)
+# Keep the staging arc A->E away from 0 and 2*pi, so that where the autopilot starts counting
+# cannot move the exit by a lap. ArduPlane counts turns by heading change (loiter.sum_cd), which
+# starts where the turn starts, i.e. at A within a few degrees; PX4's timer expires half a lap
+# before E, so it needs no margin at all.
+ARC_MARGIN_RAD = math.radians(15.0)
+
+
+@dataclass(frozen=True)
+class Options:
+    """What the mission builder needs beyond the plan. Defaults are conservative, all overridable."""
+
+    takeoff: bool = True                 # include NAV_TAKEOFF (else the mission starts airborne)
+    takeoff_alt_m: float = 30.0          # relative to home
+    climb_rate_mps: float = 3.0          # used for the horizontal length of the climb
+    takeoff_pitch_deg: float = 15.0      # ArduPlane NAV_TAKEOFF p1 (min pitch)
+    min_alt_m: float = 30.0              # every item altitude (relative to home) must lie in
+    max_alt_m: float = 500.0             #   [min_alt_m, max_alt_m], takeoff item excepted below
+    max_items: int = 500                 # mission capacity of the autopilot (configurable)
+    min_separation_m: float = 50.0
+    layer_step_m: float | None = None    # transit layer spacing; None = min_separation_m
+    max_layers: int = 8
+    join_lead_frac: float = 0.5          # t_J = T_entry - join_lead_frac*lap/N
+    min_leg_factor: float = 2.5          # leg_m >= min_leg_factor * R_s (PX4 needs > 1.2 R_s)
+    launch_clear_m: float | None = None  # separation not judged within this of launch (None: auto)
+    wind_e_mps: float = 0.0
+    wind_n_mps: float = 0.0
+    turn_radius_m: float = 0.0           # the aircraft's minimum turn radius (0: from the plan)
+
+
+@dataclass(frozen=True)
+class Event:
+    """A point of the timeline: what happens, when, where (ENU m, altitude rel. home)."""
+
+    name: str
+    t_s: float
+    e_m: float
+    n_m: float
+    alt_m: float
+
+
+@dataclass(frozen=True)
+class Flight:
+    """One aircraft's planned flight: geometry, hold, and times (seconds after T0)."""
+
+    index: int
+    name: str
+    direction: int                  # +1 CCW, -1 CW (paper's sense)
+    airspeed_mps: float
+    circle_alt_m: float             # protection circle altitude, relative to home
+    transit_alt_m: float            # staging and transit altitude (layer), relative to home
+    launch: tuple[float, float]
+    takeoff_point: tuple[float, float]
+    arrive: tuple[float, float]     # A
+    staging_center: tuple[float, float]
+    staging_radius_m: float
+    exit: tuple[float, float]       # E
+    join: tuple[float, float]       # J
+    circle_center: tuple[float, float]
+    circle_radius_m: float
+    leg_m: float
+    hold_turns: int                 # k whole staging laps after arrival before the exit pass
+    hold_time_s: float              # PX4 LOITER_TIME p1 (timer expires half a lap before E)
+    staging_lap_s: float
+    t_takeoff_done_s: float
+    t_arrive_s: float
+    t_exit_s: float                 # also the release time of form (b)
+    t_join_s: float
+    entry_times_s: tuple[float, ...]  # first entries into the convoy disk after joining
+    exit_error_bound_s: float       # ArduPlane's +-10 deg exit window effect on t_join
+    events: tuple[Event, ...] = field(default=())
+
+    def position(self, t_s: np.ndarray, wind: tuple[float, float]) -> np.ndarray:
+        """Predicted (e, n, alt) at times t_s (array), following this flight's own geometry."""
+        return _positions(self, np.asarray(t_s, dtype=float), wind)
+
+
+def _unit(dx: float, dy: float) -> tuple[float, float]:
+    d = math.hypot(dx, dy)
+    return dx / d, dy / d
+
+
+def line_time_s(p: tuple[float, float], q: tuple[float, float], airspeed_mps: float,
+                wind: tuple[float, float], climb_mps: float = 0.0) -> float:
+    """Seconds to fly the straight ground track p->q (horizontal airspeed reduced by the climb)."""
+    d = math.hypot(q[0] - p[0], q[1] - p[1])
+    if d == 0.0:
+        return 0.0
+    v_h = math.sqrt(max(airspeed_mps ** 2 - climb_mps ** 2, 1e-9))
+    course = math.atan2(q[1] - p[1], q[0] - p[0])
+    gs = float(groundspeed_mps(course, v_h, wind[0], wind[1]))
+    if gs <= 0:
+        raise MissionError(f"leg {p}->{q}: wind too strong, groundspeed {gs:.1f} m/s")
+    return d / gs
+
+
+def tangent_point(p: tuple[float, float], c: tuple[float, float], radius_m: float,
+                  direction: int) -> tuple[float, float] | None:
+    """Where the straight line from p touches the circle (c, radius) so that flight continues
+    round the circle in `direction` (+1 CCW, -1 CW). None when p is inside the circle."""
+    dx, dy = p[0] - c[0], p[1] - c[1]
+    d = math.hypot(dx, dy)
+    if d <= radius_m * (1 + 1e-9):
+        return None
+    beta = math.atan2(dy, dx)
+    a = math.acos(radius_m / d)
+    # CCW flight round the centre has the centre on its left: the tangent point is at beta - a
+    # (seen from the centre) for CCW and beta + a for CW.
+    phi = beta - a if direction > 0 else beta + a
+    return c[0] + radius_m * math.cos(phi), c[1] + radius_m * math.sin(phi)
+
+
+def sweep_rad(c: tuple[float, float], a: tuple[float, float], b: tuple[float, float],
+              direction: int) -> float:
+    """Angle flown round centre c from point a to point b in `direction`, in [0, 2*pi)."""
+    pa = math.atan2(a[1] - c[1], a[0] - c[0])
+    pb = math.atan2(b[1] - c[1], b[0] - c[0])
+    return ((pb - pa) * direction) % TWO_PI
+
+
+def _left_normal(tx: float, ty: float) -> tuple[float, float]:
+    return -ty, tx
+
+
+def representable_staging_radius_m(radius_m: float) -> float:
+    """Smallest radius >= radius_m that ArduPlane's LOITER_TURNS stores exactly (AP_Mission:
+    whole metres up to 255, else tens of metres up to 2550)."""
+    if radius_m <= 255:
+        return float(math.ceil(radius_m - 1e-9))
+    r = float(10 * math.ceil(radius_m / 10 - 1e-9))
+    if r > 2550:
+        raise MissionError(f"staging loiter radius {radius_m:.0f} m: ArduPlane LOITER_TURNS stores "
+                           "at most 2550 m")
+    return r
+
+
+def _circle_entries(track: CircleTrack, phi_join: float, t_join: float, r_m: float,
+                    count: int) -> tuple[float, ...]:
+    """Times (after t_join) at which the aircraft, flying `track` from phi_join, crosses into
+    the convoy disk (radius r_m about the origin). Sampled at 0.05 deg then refined."""
+    n = 7200
+    lap = track.lap_s
+    out: list[float] = []
+    ts = np.linspace(0.0, lap, n + 1)
+    phis = track.angles_at(phi_join, ts)
+    xs = track.center_e_m + track.radius_m * np.cos(phis)
+    ys = track.center_n_m + track.radius_m * np.sin(phis)
+    inside = np.hypot(xs, ys) <= r_m
+    for j in range(1, n + 1):
+        if inside[j] and not inside[j - 1]:
+            lo, hi = ts[j - 1], ts[j]
+            for _ in range(40):   # bisection on the exact angle
+                mid = 0.5 * (lo + hi)
+                pe, pn = track.position_after(phi_join, mid)
+                if math.hypot(pe, pn) <= r_m:
+                    hi = mid
+                else:
+                    lo = mid
+            out.append(hi)
+    if not out:
+        return ()
+    first = sorted(out)
+    res = []
+    k = 0
+    while len(res) < count:
+        for t in first:
+            res.append(t_join + t + k * lap)
+        k += 1
+    return tuple(res[:count])
+
+
+def plan_flight(*, index: int, name: str, launch: tuple[float, float], circle_center: tuple[float, float],
+                circle_radius_m: float, direction: int, airspeed_mps: float, phase_rad: float,
+                circle_alt_m: float, transit_alt_m: float, t_join_s: float, r_m: float,
+                opts: Options, n_entries: int = 3) -> Flight:
+    """Lay out and time one aircraft's flight so that it is on its slot when it reaches J at t_join_s.
+
+    `phase_rad` is the slot's angle about its circle centre at plan time 0; `t_join_s` is the
+    common join time (seconds after T0, the common start). Raises MissionError when no staging
+    geometry reaches J in time (t_join_s too early for this aircraft).
+    """
+    wind = (opts.wind_e_mps, opts.wind_n_mps)
+    V = airspeed_mps
+    track = circle_track(tuple(circle_center), circle_radius_m, direction, V, wind)
+    phi_j = track.angle_after(phase_rad, t_join_s)        # the slot's angle at t_J
+    J = track.point(phi_j)
+    tx, ty = -math.sin(phi_j) * direction, math.cos(phi_j) * direction   # flight direction at J
+    nx, ny = _left_normal(tx, ty)
+    if direction < 0:
+        nx, ny = -nx, -ny                                  # centre side of a CW turn is the right
+    R_s = representable_staging_radius_m(max(circle_radius_m, opts.turn_radius_m))
+    staging_track0 = CircleTrack(0.0, 0.0, R_s, direction, V, *wind)
+    lap_s = staging_track0.lap_s
+    climb_t = max(0.0, (transit_alt_m - opts.takeoff_alt_m)) / opts.climb_rate_mps
+    to_t = opts.takeoff_alt_m / opts.climb_rate_mps if opts.takeoff else 0.0
+
+    def layout(leg: float):
+        E = (J[0] - leg * tx, J[1] - leg * ty)
+        C = (E[0] + R_s * nx, E[1] + R_s * ny)
+        A = tangent_point(launch, C, R_s, direction)
+        if A is None:
+            return None
+        u = _unit(A[0] - launch[0], A[1] - launch[1])
+        t_la = line_time_s(launch, A, V, wind)
+        d_la = math.hypot(A[0] - launch[0], A[1] - launch[1])
+        # takeoff climbs along L->A; its horizontal length at the climb-reduced airspeed
+        d_to = min(d_la, V * to_t) if opts.takeoff else 0.0
+        TK = (launch[0] + d_to * u[0], launch[1] + d_to * u[1])
+        t_to = line_time_s(launch, TK, V, wind, min(opts.climb_rate_mps, 0.9 * V)) if opts.takeoff else 0.0
+        t_tkA = line_time_s(TK, A, V, wind)
+        # the climb to the layer happens on TK->A: it must fit (else the climb is cut short)
+        t_arr = t_to + t_tkA
+        alpha = sweep_rad(C, A, E, direction)
+        ctr = CircleTrack(C[0], C[1], R_s, direction, V, *wind)
+        phi_a = math.atan2(A[1] - C[1], A[0] - C[0])
+        t_arc = ctr.time_s(phi_a, alpha)
+        t_leg = line_time_s(E, J, V, wind)
+        _ = t_la
+        return dict(E=E, C=C, A=A, TK=TK, t_to=t_to, t_arr=t_arr, alpha=alpha, t_arc=t_arc,
+                    t_leg=t_leg, d_tkA=math.hypot(A[0] - TK[0], A[1] - TK[1]))
+
+    leg_min = max(opts.min_leg_factor * R_s, 1.3 * R_s)
+    leg_span = V * lap_s * 2.5 + 4 * R_s
+    best = None
+    grid = np.linspace(leg_min, leg_min + leg_span, 600)
+    vals = []
+    for leg in grid:
+        g = layout(float(leg))
+        vals.append(g)
+    # total time for k laps: t_arr + t_arc + k*lap + t_leg; find leg where it equals t_join_s
+    for k in range(0, 256):
+        for j in range(1, len(grid)):
+            g0, g1 = vals[j - 1], vals[j]
+            if g0 is None or g1 is None:
+                continue
+            if not (ARC_MARGIN_RAD <= g0["alpha"] <= TWO_PI - ARC_MARGIN_RAD
+                    and ARC_MARGIN_RAD <= g1["alpha"] <= TWO_PI - ARC_MARGIN_RAD):
+                continue
+            f0 = g0["t_arr"] + g0["t_arc"] + k * lap_s + g0["t_leg"] - t_join_s
+            f1 = g1["t_arr"] + g1["t_arc"] + k * lap_s + g1["t_leg"] - t_join_s
+            if f0 == 0 or f0 * f1 < 0:
+                lo, hi, flo = float(grid[j - 1]), float(grid[j]), f0
+                for _ in range(60):
+                    mid = 0.5 * (lo + hi)
+                    gm = layout(mid)
+                    fm = gm["t_arr"] + gm["t_arc"] + k * lap_s + gm["t_leg"] - t_join_s
+                    if (fm < 0) == (flo < 0):
+                        lo, flo = mid, fm
+                    else:
+                        hi = mid
+                best = (k, 0.5 * (lo + hi))
+                break
+        if best is not None:
+            break
+        # once even the shortest layout with k laps is later than t_J, more laps cannot help
+        earliest = min((g["t_arr"] + g["t_arc"] + k * lap_s + g["t_leg"]) for g in vals if g)
+        if earliest > t_join_s:
+            break
+    if best is None:
+        earliest = min((g["t_arr"] + g["t_arc"] + g["t_leg"]) for g in vals if g)
+        raise MissionError(f"{name}: cannot reach its join point by t={t_join_s:.1f} s "
+                           f"(earliest {earliest:.1f} s); plan a later join")
+    k, leg = best
+    g = layout(leg)
+    t_exit = g["t_arr"] + g["t_arc"] + k * lap_s
+    t_join = t_exit + g["t_leg"]
+    hold_time = max(0.0, round(t_exit - g["t_arr"] - 0.5 * lap_s, 1))
+    entries = _circle_entries(track, phi_j, t_join, r_m, n_entries)
+    # ArduPlane may leave up to 10 deg (course) before E; the path change is second order:
+    # arc a*R_s replaced by a chord, plus the leg's cos error -> bound on the time saved.
+    a = EXIT_WINDOW_RAD
+    exit_err = (R_s * (a - math.sin(a)) + R_s * (1 - math.cos(a)) * math.tan(a / 2)) / max(V - math.hypot(*wind), 1.0)
+    ev = [Event("start", 0.0, launch[0], launch[1], 0.0)]
+    if opts.takeoff:
+        ev.append(Event("takeoff_done", g["t_to"], g["TK"][0], g["TK"][1], opts.takeoff_alt_m))
+    ev += [Event("staging_arrive", g["t_arr"], g["A"][0], g["A"][1], transit_alt_m),
+           Event("staging_exit", t_exit, g["E"][0], g["E"][1], transit_alt_m),
+           Event("join", t_join, J[0], J[1], circle_alt_m)]
+    for m, t in enumerate(entries):
+        pe, pn = track.position_after(phase_rad, t)
+        ev.append(Event(f"entry{m}", t, pe, pn, circle_alt_m))
+    return Flight(index=index, name=name, direction=direction, airspeed_mps=V,
+                  circle_alt_m=circle_alt_m, transit_alt_m=transit_alt_m, launch=launch,
+                  takeoff_point=g["TK"], arrive=g["A"], staging_center=g["C"], staging_radius_m=R_s,
+                  exit=g["E"], join=J, circle_center=circle_center, circle_radius_m=circle_radius_m,
+                  leg_m=leg, hold_turns=k, hold_time_s=hold_time, staging_lap_s=lap_s,
+                  t_takeoff_done_s=g["t_to"], t_arrive_s=g["t_arr"], t_exit_s=t_exit,
+                  t_join_s=t_join, entry_times_s=entries, exit_error_bound_s=exit_err,
+                  events=tuple(ev))
+
+
+_POS_CACHE: dict = {}
+
+
+def _cached_positions(f: Flight, t: np.ndarray, wind: tuple[float, float]) -> np.ndarray:
+    key = (id(f), t.size, float(t[0]), float(t[-1]), wind)
+    hit = _POS_CACHE.get(key)
+    if hit is not None and hit[0] is f:
+        return hit[1]
+    if len(_POS_CACHE) > 256:
+        _POS_CACHE.clear()
+    pos = _positions(f, t, wind)
+    _POS_CACHE[key] = (f, pos)
+    return pos
+
+
+@lru_cache(maxsize=512)
+def circle_track(center: tuple[float, float], radius_m: float, direction: int, airspeed_mps: float,
+                 wind: tuple[float, float]) -> CircleTrack:
+    """A CircleTrack, cached: its time table is costly to build and reused across calls."""
+    return CircleTrack(float(center[0]), float(center[1]), float(radius_m), int(direction),
+                       float(airspeed_mps), float(wind[0]), float(wind[1]))
+
+
+def _positions(f: Flight, t: np.ndarray, wind: tuple[float, float]) -> np.ndarray:
+    """(e, n, alt) along the flight at times t: the piecewise geometry of plan_flight."""
+    out = np.zeros((t.size, 3))
+    V = f.airspeed_mps
+    L, TK, A, E, J = f.launch, f.takeoff_point, f.arrive, f.exit, f.join
+    t_tk = f.t_takeoff_done_s
+    stg = circle_track(f.staging_center, f.staging_radius_m, f.direction, V, wind)
+    prt = circle_track(f.circle_center, f.circle_radius_m, f.direction, V, wind)
+    phi_a = math.atan2(A[1] - f.staging_center[1], A[0] - f.staging_center[0])
+    phi_j = math.atan2(J[1] - f.circle_center[1], J[0] - f.circle_center[0])
+    alt0 = 0.0
+    alt_tk = f.events[1].alt_m if t_tk > 0 else f.transit_alt_m
+    for idx, ti in enumerate(t):
+        if ti <= t_tk and t_tk > 0:
+            s = ti / t_tk
+            out[idx] = (L[0] + s * (TK[0] - L[0]), L[1] + s * (TK[1] - L[1]), alt0 + s * (alt_tk - alt0))
+        elif ti <= f.t_arrive_s:
+            span = max(f.t_arrive_s - t_tk, 1e-9)
+            s = (ti - t_tk) / span
+            out[idx] = (TK[0] + s * (A[0] - TK[0]), TK[1] + s * (A[1] - TK[1]),
+                        alt_tk + s * (f.transit_alt_m - alt_tk))
+        elif ti <= f.t_exit_s:
+            pe, pn = stg.point(float(stg.angles_at(phi_a, np.array([ti - f.t_arrive_s]))[0]))
+            out[idx] = (pe, pn, f.transit_alt_m)
+        elif ti <= f.t_join_s:
+            s = (ti - f.t_exit_s) / max(f.t_join_s - f.t_exit_s, 1e-9)
+            out[idx] = (E[0] + s * (J[0] - E[0]), E[1] + s * (J[1] - E[1]),
+                        f.transit_alt_m + s * (f.circle_alt_m - f.transit_alt_m))
+        else:
+            pe, pn = prt.point(float(prt.angles_at(phi_j, np.array([ti - f.t_join_s]))[0]))
+            out[idx] = (pe, pn, f.circle_alt_m)
+    return out
+
+
+@dataclass(frozen=True)
+class Separation:
+    """The closest predicted approach between two aircraft (3-D, metres)."""
+
+    min_m: float
+    pair: tuple[str, str]
+    t_s: float
+    horizontal_m: float
+    vertical_m: float
+
+
+def min_separation(flights: list[Flight], wind: tuple[float, float], *, t_end_s: float,
+                   launch_clear_m: float, step_s: float = 1.0, pairs_with: int = 0,
+                   before_join_only: bool = False) -> Separation | None:
+    """Closest approach of every pair over [0, t_end_s], ignoring samples where either aircraft is
+    still within launch_clear_m of its launch point (aircraft leave the launch area one by one).
+    pairs_with: only pairs whose second member has index >= it. before_join_only: ignore the
+    times when both aircraft of a pair are already on their circles (the planner's layers)."""
+    if len(flights) < 2:
+        return None
+    t = np.arange(0.0, t_end_s + step_s, step_s)
+    tracks = [_cached_positions(f, t, wind) for f in flights]
+    valid = [np.hypot(tr[:, 0] - f.launch[0], tr[:, 1] - f.launch[1]) > launch_clear_m
+             for f, tr in zip(flights, tracks)]
+    best: Separation | None = None
+    for i in range(len(flights)):
+        for j in range(max(i + 1, pairs_with), len(flights)):
+            ok = valid[i] & valid[j]
+            if before_join_only:
+                ok = ok & ~((t > flights[i].t_join_s) & (t > flights[j].t_join_s))
+            if not ok.any():
+                continue
+            d = tracks[i][:, :3] - tracks[j][:, :3]
+            dist = np.where(ok, np.sqrt((d ** 2).sum(axis=1)), np.inf)
+            m = int(np.argmin(dist))
+            if best is None or dist[m] < best.min_m:
+                best = Separation(float(dist[m]), (flights[i].name, flights[j].name), float(t[m]),
+                                  float(math.hypot(d[m, 0], d[m, 1])), float(abs(d[m, 2])))
+    return best
