@@ -1,0 +1,230 @@
+"""`convoy-mav plan SCENARIO --out DIR`: a plan and its missions written as the files people load.
+
+`write_plan_dir(plan, out_dir)` writes, per aircraft, `<name>.plan` (QGroundControl) and
+`<name>.waypoints` (QGC WPL 110: Mission Planner, MAVProxy, the uploader), plus `plan.json`,
+`plan.geojson`, `plan.kml` and `plan.png`. The directory is built aside and swapped in
+(`fileio.atomic_replace_dir`): a failed run leaves an existing DIR exactly as it was.
+`read_plan_dir(dir)` reads plan.json and every aircraft's `.waypoints` back for the uploader.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+from pathlib import Path
+
+from convoy_mav.errors import FormatError
+from convoy_mav.fileio import atomic_replace_dir, atomic_write_bytes, atomic_write_text
+from convoy_mav.formats import geojson, kml, qgc_plan, waypoints
+from convoy_mav.formats.geojson import Feature
+from convoy_mav.geo import enu2geodetic
+from convoy_mav.missions.build import Fleet, build_missions, schedule
+from convoy_mav.missions.items import MissionItem
+
+__all__ = ["write_plan_dir", "read_plan_dir", "plan_document", "map_features", "render_png"]
+
+
+def _ll(plan, e_m: float, n_m: float) -> tuple[float, float]:
+    lat, lon, _ = enu2geodetic(e_m, n_m, 0.0, plan.convoy_lat_deg, plan.convoy_lon_deg, plan.convoy_alt_amsl_m)
+    return lat, lon
+
+
+def _ring(plan, ce: float, cn: float, radius_m: float, n: int = 72) -> tuple[tuple[float, float], ...]:
+    pts = []
+    for k in range(n + 1):
+        a = 2 * math.pi * (k % n) / n
+        lat, lon = _ll(plan, ce + radius_m * math.cos(a), cn + radius_m * math.sin(a))
+        pts.append((lon, lat))
+    return tuple(pts)
+
+
+def _jsonable(v):
+    if isinstance(v, float):
+        return v if math.isfinite(v) else None
+    if isinstance(v, dict):
+        return {k: _jsonable(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_jsonable(x) for x in v]
+    if hasattr(v, "item") and callable(v.item):      # numpy scalars
+        return _jsonable(v.item())
+    return v
+
+
+def _item_times(ap, f, where: dict) -> list[dict]:
+    """When each item is the current one (seconds after T0; end None = for ever)."""
+    t_to = f.t_takeoff_done_s
+    rows = []
+    spans = {"home": (None, None), "takeoff": (0.0, t_to),
+             "speed": (0.0, 0.0) if ap.autopilot == "ardupilot" else (t_to, t_to),
+             "staging_arrive": (t_to, f.t_arrive_s), "staging": (f.t_arrive_s, f.t_exit_s),
+             "join": (f.t_exit_s, f.t_join_s), "circle": (f.t_join_s, None)}
+    for key, seq in sorted(where.items(), key=lambda kv: kv[1]):
+        s, e = spans[key]
+        rows.append({"seq": seq, "role": key, "start_s": None if s is None else round(s, 3),
+                     "end_s": None if e is None else round(e, 3)})
+    return rows
+
+
+def plan_document(plan, fleet: Fleet, missions: dict[str, list[MissionItem]], seqs: dict[str, dict],
+                  timing: str, files: dict[str, dict]) -> dict:
+    """plan.json: plan.to_dict() plus each aircraft's files, timeline, staging, and the schedule."""
+    doc = plan.to_dict()
+    sched = schedule(fleet, seqs)
+    sep = fleet.separation
+    doc["missions"] = {
+        "timing": timing,
+        "t0": "common mission start (form a) / reference of the release schedule (form b)",
+        "t_join_s": round(fleet.t_join_s, 3), "t_entry_s": round(fleet.t_entry_s, 3),
+        "entry_spacing_s": round(plan.lap_s / max(1, len(plan.aircraft)), 3),
+        "lap_s": plan.lap_s,
+        "warnings": list(fleet.warnings),
+        "options": {k: _jsonable(getattr(fleet.options, k)) for k in fleet.options.__dataclass_fields__},
+    }
+    doc["predicted_min_separation"] = None if sep is None else {
+        "min_m": round(sep.min_m, 2), "pair": list(sep.pair), "t_s": round(sep.t_s, 1),
+        "horizontal_m": round(sep.horizontal_m, 2), "vertical_m": round(sep.vertical_m, 2)}
+    doc["schedule"] = sched
+    for ac, ap, f in zip(doc["aircraft"], plan.aircraft, fleet.flights):
+        sc_lat, sc_lon = _ll(plan, *f.staging_center)
+        ac["sysid"] = ap.sysid
+        ac["autopilot"] = ap.autopilot
+        ac["files"] = files[ap.name]
+        ac["items"] = len(missions[ap.name])
+        ac["transit_alt_m"] = f.transit_alt_m
+        ac["transit_layer"] = fleet.transit_layers[ap.index] if ap.index < len(fleet.transit_layers) else 0
+        ac["commanded_radius_m"] = f.circle_radius_m
+        ac["staging"] = {"center_lat_deg": sc_lat, "center_lon_deg": sc_lon, "radius_m": f.staging_radius_m,
+                         "turns": f.hold_turns, "loiter_time_s": f.hold_time_s, "lap_s": round(f.staging_lap_s, 3),
+                         "leg_m": round(f.leg_m, 2), "exit_error_bound_s": round(f.exit_error_bound_s, 3)}
+        ac["timeline"] = {
+            "events": [{"name": e.name, "t_s": round(e.t_s, 3), "e_m": round(e.e_m, 2), "n_m": round(e.n_m, 2),
+                        "alt_m": round(e.alt_m, 2)} for e in f.events],
+            "items": _item_times(ap, f, seqs[ap.name]),
+            "entry_times_s": [round(t, 3) for t in f.entry_times_s],
+        }
+    return _jsonable(doc)
+
+
+def map_features(plan, fleet: Fleet) -> list[Feature]:
+    """Convoy disk, protection and staging circles, entry points, transit legs, launch."""
+    feats = [Feature("Polygon", _ring(plan, 0.0, 0.0, plan.sensor_radius_m),
+                     {"name": "convoy disk", "role": "convoy", "radius_m": round(plan.sensor_radius_m, 2)})]
+    lat, lon = plan.convoy_lat_deg, plan.convoy_lon_deg
+    feats.append(Feature("Point", ((lon, lat),), {"name": "convoy", "role": "convoy_center"}))
+    feats.append(Feature("Point", ((plan.launch_lon_deg, plan.launch_lat_deg),), {"name": "launch", "role": "launch"}))
+    seen = set()
+    for ap, f in zip(plan.aircraft, fleet.flights):
+        key = (round(ap.center_e_m, 1), round(ap.center_n_m, 1), round(f.circle_radius_m, 1))
+        if key not in seen:
+            seen.add(key)
+            feats.append(Feature("Polygon", _ring(plan, ap.center_e_m, ap.center_n_m, f.circle_radius_m),
+                                 {"name": f"circle {ap.name}" if plan.layout != "shared" else "protection circle",
+                                  "role": "circle", "radius_m": f.circle_radius_m, "direction": ap.direction,
+                                  "altitude_m": ap.altitude_m}))
+        feats.append(Feature("Polygon", _ring(plan, *f.staging_center, f.staging_radius_m, 48),
+                             {"name": f"{ap.name} staging", "role": "staging", "aircraft": ap.name,
+                              "radius_m": f.staging_radius_m, "altitude_m": f.transit_alt_m}))
+        feats.append(Feature("Point", ((ap.entry_lon_deg, ap.entry_lat_deg),),
+                             {"name": f"{ap.name} entry", "role": "entry", "aircraft": ap.name,
+                              "first_entry_s": round(f.entry_times_s[0], 2) if f.entry_times_s else None}))
+        jlat, jlon = _ll(plan, *f.join)
+        feats.append(Feature("Point", ((jlon, jlat),), {"name": f"{ap.name} join", "role": "join",
+                                                        "aircraft": ap.name, "t_s": round(f.t_join_s, 2)}))
+        legs = [f.launch, f.arrive]
+        feats.append(Feature("LineString", tuple((lo, la) for la, lo in (_ll(plan, *p) for p in legs)),
+                             {"name": f"{ap.name} transit", "role": "transit", "aircraft": ap.name}))
+        feats.append(Feature("LineString", tuple((lo, la) for la, lo in (_ll(plan, *p) for p in (f.exit, f.join))),
+                             {"name": f"{ap.name} join leg", "role": "join_leg", "aircraft": ap.name,
+                              "leg_m": round(f.leg_m, 1)}))
+    return feats
+
+
+def render_png(plan, fleet: Fleet) -> bytes:
+    """A picture of the geometry in local ENU metres (matplotlib, Agg canvas; no global state)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    from matplotlib.patches import Circle
+
+    fig = Figure(figsize=(8, 8), dpi=100)
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot(1, 1, 1)
+    ax.add_patch(Circle((0, 0), plan.sensor_radius_m, color="tab:red", alpha=0.3, label="convoy disk (r)"))
+    ax.plot([0], [0], "r+", ms=10)
+    colors = ["tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:pink", "tab:olive", "tab:cyan"]
+    for ap, f in zip(plan.aircraft, fleet.flights):
+        c = colors[ap.index % len(colors)]
+        ax.add_patch(Circle((ap.center_e_m, ap.center_n_m), f.circle_radius_m, fill=False, color=c, lw=1.5))
+        ax.add_patch(Circle(f.staging_center, f.staging_radius_m, fill=False, color=c, lw=0.8, ls="--"))
+        ax.plot([f.launch[0], f.arrive[0]], [f.launch[1], f.arrive[1]], color=c, lw=0.6, alpha=0.7)
+        ax.plot([f.exit[0], f.join[0]], [f.exit[1], f.join[1]], color=c, lw=0.9)
+        ax.plot([ap.entry_e_m], [ap.entry_n_m], "o", color=c, ms=5)
+        ax.plot([f.join[0]], [f.join[1]], "s", color=c, ms=4)
+        ax.annotate(ap.name, f.join, textcoords="offset points", xytext=(4, 4), fontsize=8, color=c)
+        ax.annotate(f"{ap.name} staging", f.staging_center, fontsize=7, color=c, ha="center")
+    ax.plot([fleet.flights[0].launch[0]], [fleet.flights[0].launch[1]], "k^", ms=8, label="launch")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("east (m)")
+    ax.set_ylabel("north (m)")
+    ax.set_title(f"{plan.scenario.name}: N={plan.n_aircraft}, R={plan.turn_radius_m:.0f} m, "
+                 f"r={plan.sensor_radius_m:.0f} m, lap {plan.lap_s:.1f} s")
+    ax.grid(True, lw=0.3)
+    ax.legend(loc="upper left", fontsize=8)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    return buf.getvalue()
+
+
+def write_plan_dir(plan, out_dir: Path, *, timing: str = "mission", opts=None) -> list[Path]:
+    """Build every aircraft's mission and write the plan directory atomically; returns the paths."""
+    fleet, missions, seqs = build_missions(plan, timing=timing, opts=opts)   # refusals raise here
+    out_dir = Path(out_dir)
+    files = {ap.name: {"waypoints": f"{ap.name}.waypoints", "qgc_plan": f"{ap.name}.plan"} for ap in plan.aircraft}
+    texts: dict[str, str] = {}
+    for ap in plan.aircraft:
+        items = missions[ap.name]
+        texts[files[ap.name]["waypoints"]] = waypoints.dumps(items)
+        texts[files[ap.name]["qgc_plan"]] = qgc_plan.dumps(
+            items, autopilot=ap.autopilot, home=(plan.launch_lat_deg, plan.launch_lon_deg, plan.launch_alt_amsl_m),
+            cruise_speed_mps=ap.airspeed_mps)
+    doc = plan_document(plan, fleet, missions, seqs, timing, files)
+    texts["plan.json"] = json.dumps(doc, indent=2, allow_nan=False) + "\n"
+    feats = map_features(plan, fleet)
+    texts["plan.geojson"] = geojson.dumps(feats, name=plan.scenario.name)
+    texts["plan.kml"] = kml.dumps(feats, name=f"convoy-mav {plan.scenario.name}")
+    png = render_png(plan, fleet)
+
+    def build(tmp: Path) -> None:
+        for name, text in texts.items():
+            atomic_write_text(tmp / name, text)
+        atomic_write_bytes(tmp / "plan.png", png)
+
+    atomic_replace_dir(out_dir, build)
+    return [out_dir / n for n in [*texts, "plan.png"]]
+
+
+def read_plan_dir(plan_dir: Path) -> tuple[dict, dict[str, list[MissionItem]]]:
+    """(plan.json as a dict, {aircraft name: items from its .waypoints}) of a written plan dir."""
+    plan_dir = Path(plan_dir)
+    pj = plan_dir / "plan.json"
+    if not pj.is_file():
+        raise FormatError(f"{pj}: missing; expected a directory written by `convoy-mav plan --out`")
+    try:
+        doc = json.loads(pj.read_text(encoding="utf-8"))
+    except json.JSONDecodeError as exc:
+        raise FormatError(f"{pj}: not valid JSON ({exc.msg} at line {exc.lineno})") from None
+    missions: dict[str, list[MissionItem]] = {}
+    for i, ac in enumerate(doc.get("aircraft", [])):
+        try:
+            name, fn = ac["name"], ac["files"]["waypoints"]
+        except (KeyError, TypeError):
+            raise FormatError(f"{pj}: aircraft[{i}] lacks name or files.waypoints") from None
+        path = plan_dir / fn
+        if not path.is_file():
+            raise FormatError(f"{path}: missing (named in plan.json aircraft[{i}].files.waypoints)")
+        try:
+            missions[name] = waypoints.loads(path.read_text(encoding="utf-8"))
+        except FormatError as exc:
+            raise FormatError(f"{path}: {exc}") from None
+    return doc, missions
+
