@@ -104,6 +104,12 @@ class VehicleInfo:
         return bool(self.base_mode & 128)       # MAV_MODE_FLAG_SAFETY_ARMED
 
 
+def _is_signed(msg) -> bool:
+    """The packet carried a signature (incompat flag 0x01), whether or not we can check it."""
+    hdr = getattr(msg, "_header", None)
+    return bool(getattr(hdr, "incompat_flags", 0) & 0x01) or bool(msg.get_signed())
+
+
 class Inbox:
     """Messages for one (system, component) of the types asked for, in arrival order."""
 
@@ -234,7 +240,7 @@ class Link:
         self._latest[(src, mtype)] = (msg, now)
         if mtype == "HEARTBEAT" and msg.type != MAV_TYPE_GCS and msg.autopilot != MAV_AUTOPILOT_INVALID:
             info = VehicleInfo(src, msg.get_srcComponent(), msg.autopilot, msg.type, msg.base_mode,
-                               msg.custom_mode, msg.system_status, bool(msg.get_signed()))
+                               msg.custom_mode, msg.system_status, _is_signed(msg))
             with self._heard:
                 self._vehicles[src] = info
                 self._heard.notify_all()

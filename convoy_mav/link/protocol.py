@@ -31,6 +31,8 @@ from convoy_mav.missions.items import MISSION_TYPE_MISSION, MissionItem
 
 ACCEPTED = 0
 INVALID_SEQUENCE = 13
+DENIED = 14
+OPERATION_CANCELLED = 15
 MAV_RESULT_ACCEPTED = 0
 MAV_RESULT_IN_PROGRESS = 5
 
@@ -42,7 +44,7 @@ class Timeouts:
     count_timeout_s: float = 1.5       # MISSION_COUNT / REQUEST_LIST / CLEAR_ALL answer
     item_timeout_s: float = 0.5        # upload: silence before we nudge with the last item
     download_item_timeout_s: float = 0.25
-    final_ack_timeout_s: float = 4.0   # upload: after the last item, wait this long for the ACK
+    final_ack_timeout_s: float = 2.5   # upload: after the last item, wait this long for the ACK
     retries: int = 10
     dup_window_s: float = 0.1
     command_timeout_s: float = 1.0
@@ -96,6 +98,7 @@ class MissionClient:
             answered_at = 0.0
             tries = 0
             resent = 0
+            denied = None
             last_progress = time.monotonic()
             while True:
                 if newest < 0:
@@ -112,6 +115,8 @@ class MissionClient:
                         return UploadResult(n, False, resent, time.monotonic() - t0)
                     tries += 1
                     if tries > self.t.retries:
+                        if newest < 0 and denied is not None:
+                            raise MissionAckError(self.sysid, "upload", denied, None)
                         what = ("MISSION_REQUEST for item 0" if newest < 0
                                 else f"MISSION_REQUEST for item {newest + 1}")
                         raise MissionTimeoutError(self.sysid, "upload", what, tries, wait)
@@ -133,6 +138,11 @@ class MissionClient:
                         continue            # stale ACK from an earlier transfer
                     if msg.type == INVALID_SEQUENCE:
                         continue            # ArduPilot: not fatal, transfer stays open
+                    if newest < 0 and msg.type == OPERATION_CANCELLED:
+                        continue            # the end of an earlier transfer, not this one
+                    if newest < 0 and msg.type == DENIED and tries < self.t.retries:
+                        denied = msg.type   # busy with another transfer: ask again later
+                        continue
                     raise MissionAckError(self.sysid, "upload", msg.type, newest)
                 seq = msg.seq
                 if seq >= n or seq < newest or (newest < 0 and seq != 0) or seq > newest + 1:
@@ -162,6 +172,7 @@ class MissionClient:
                                  ("MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_ACK")) as inbox:
             req_list = lambda mav: mav.mission_request_list_send(self.sysid, self.compid, mission_type)  # noqa: E731
             count = None
+            denied = None
             for tries in range(1, self.t.retries + 2):
                 self.link.send(req_list)
                 deadline = time.monotonic() + self.t.count_timeout_s
@@ -173,11 +184,15 @@ class MissionClient:
                         continue
                     if msg.get_type() == "MISSION_COUNT":
                         count = msg.count
-                    elif msg.get_type() == "MISSION_ACK" and msg.type != ACCEPTED:
+                    elif msg.get_type() == "MISSION_ACK" and msg.type in (DENIED, 1):
+                        denied = msg.type   # busy with another transfer (PX4 says ERROR): retry
+                    elif msg.get_type() == "MISSION_ACK" and msg.type not in (ACCEPTED, OPERATION_CANCELLED):
                         raise MissionAckError(self.sysid, "download", msg.type)
                 if count is not None:
                     break
             if count is None:
+                if denied is not None:
+                    raise MissionAckError(self.sysid, "download", denied)
                 raise MissionTimeoutError(self.sysid, "download", "MISSION_COUNT", self.t.retries + 1,
                                           self.t.count_timeout_s)
             got: list[MissionItem] = []
@@ -196,7 +211,8 @@ class MissionClient:
                             continue
                         if mt in ("MISSION_ITEM_INT", "MISSION_ITEM") and msg.seq == seq:
                             item = _item_from_msg(msg)
-                        elif mt == "MISSION_ACK" and msg.type not in (ACCEPTED, INVALID_SEQUENCE):
+                        elif mt == "MISSION_ACK" and msg.type not in (ACCEPTED, INVALID_SEQUENCE,
+                                                                      OPERATION_CANCELLED, DENIED):
                             raise MissionAckError(self.sysid, "download", msg.type, seq)
                     if item is not None:
                         break

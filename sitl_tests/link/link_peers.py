@@ -58,3 +58,51 @@ def mavsdk_vehicle(sysid: int = 1):
         yield v
     finally:
         v.close()
+
+
+# -- plan directories as `convoy-mav plan --out` writes them (plan.json + .waypoints) ----------
+LAUNCH = (-35.363262, 149.165237)
+
+
+def mission_items(autopilot: str, n: int = 10, lat0: float = LAUNCH[0], lon0: float = LAUNCH[1],
+                  tag: float = 0.0):
+    """An n-item mission in the autopilot's dialect: ArduPilot's starts with the seq-0 home slot.
+    `tag` shifts the loiter radius so two missions differ."""
+    from convoy_mav.missions.items import MissionItem, deg_to_e7
+
+    items = []
+    if autopilot == "ardupilot":
+        items.append(MissionItem(seq=0, command=16, frame=0, x=deg_to_e7(lat0), y=deg_to_e7(lon0), z=584.0))
+    items.append(MissionItem(seq=len(items), command=22, param1=15.0, z=80.0,
+                             x=deg_to_e7(lat0), y=deg_to_e7(lon0)))
+    while len(items) < n - 1:
+        i = len(items)
+        items.append(MissionItem(seq=i, command=16, x=deg_to_e7(lat0 + i * 4e-4 + tag * 1e-6), y=deg_to_e7(lon0 + i * 3e-4),
+                                 z=100.0 + i))
+    items.append(MissionItem(seq=n - 1, command=17, param3=-(150.0 + tag), x=deg_to_e7(lat0 + 0.01),
+                             y=deg_to_e7(lon0), z=120.0))
+    return items
+
+
+def make_plan_dir(root, names_sysids: list[tuple[str, int | None]], autopilot: str = "ardupilot",
+                  n_items: int = 10, launch=LAUNCH, tag: float = 0.0, extra: dict | None = None):
+    import json
+    from pathlib import Path
+
+    from convoy_mav.formats import waypoints
+
+    root = Path(root)
+    root.mkdir(parents=True, exist_ok=True)
+    aircraft = []
+    for i, (name, sysid) in enumerate(names_sysids):
+        (root / f"{name}.waypoints").write_text(waypoints.dumps(mission_items(autopilot, n_items, tag=tag + i)))
+        ac = {"name": name, "autopilot": autopilot, "entry_offset_s": 0.0,
+              "files": {"waypoints": f"{name}.waypoints", "qgc_plan": f"{name}.plan"}}
+        if sysid is not None:
+            ac["sysid"] = sysid
+        aircraft.append(ac)
+    plan = {"launch": {"lat_deg": launch[0], "lon_deg": launch[1]}, "lap_s": 60.0, "aircraft": aircraft}
+    if extra:
+        plan.update(extra)
+    (root / "plan.json").write_text(json.dumps(plan, indent=1))
+    return root
