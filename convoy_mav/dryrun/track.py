@@ -52,6 +52,9 @@ def fit_circle(east_m: np.ndarray, north_m: np.ndarray) -> Circle:
         raise ValueError(f"fit_circle: need >= 3 points of equal count, got {x.size} and {y.size}")
     mx, my = x.mean(), y.mean()
     u, v = x - mx, y - my                     # centred for conditioning
+    sv = np.linalg.svd(np.column_stack((u, v)), compute_uv=False)
+    if sv[0] == 0.0 or sv[1] < 1e-9 * sv[0]:
+        raise ValueError("fit_circle: points are collinear or coincident")
     # Kasa: u^2 + v^2 = 2 a u + 2 b v + c
     a_mat = np.column_stack((2.0 * u, 2.0 * v, np.ones_like(u)))
     sol, *_ = np.linalg.lstsq(a_mat, u * u + v * v, rcond=None)
