@@ -82,18 +82,22 @@ def _arc_to(cx: float, cy: float, turn: int, px: float, py: float, qx: float, qy
     return _wrap(turn * (a1 - a0))
 
 
-def _first_exit(x: float, y: float, theta: float, turn: int, r: float, R: float):
+def _first_exit(x: float, y: float, theta: float, turn: int, r: float, R: float, on_circle: bool):
     """Follow a full turn from (x, y, theta) until it leaves the convoy circle.
 
+    on_circle: the start is on the convoy circle (an entry), so its own intersection is skipped;
+    otherwise the start is inside and the nearest intersection ahead is the exit.
     Returns (swept angle, exit State) or None if the arc never reaches the convoy circle
     (cannot happen from inside the disk when R > r, kept for safety).
     """
     cx, cy = turn_center(x, y, theta, turn, R)
     best = None
     for qx, qy in _circle_intersections(cx, cy, R, r):
+        if on_circle and math.hypot(qx - x, qy - y) <= 1e-7 * r:
+            continue     # the start point itself
         phi = _arc_to(cx, cy, turn, x, y, qx, qy)
-        if phi < 1e-12:  # the start point itself when starting on the circle
-            continue
+        if not on_circle and phi > TWO_PI - 1e-9:
+            phi = 0.0    # rounding put a start on the boundary just behind its own exit
         if best is None or phi < best[0]:
             best = (phi, State(qx, qy, theta + turn * phi))
     return best
@@ -155,14 +159,15 @@ def _switch_candidates(x, y, theta, turn1, r, R):
         if disc < 0:
             continue
         for w in ((-b + math.sqrt(disc)) / 4.0, (-b - math.sqrt(disc)) / 4.0):
-            if not (0.0 < w < r):
+            # S strictly inside the disk: w = r would be the entry or the exit itself.
+            if not (0.0 < w < r * (1.0 - 1e-9)):
                 continue
             for sx, sy in _circle_intersections(c1x, c1y, R, w):
                 phi1 = _arc_to(c1x, c1y, turn1, x, y, sx, sy)
-                if not (1e-12 < phi1 < phi_exit1):
+                if not (1e-9 < phi1 < phi_exit1 * (1.0 - 1e-9)):
                     continue
                 h = theta + turn1 * phi1
-                nxt = _first_exit(sx, sy, h, -turn1, r, R)
+                nxt = _first_exit(sx, sy, h, -turn1, r, R, on_circle=False)
                 if nxt is None:
                     continue
                 phi2, ex = nxt
@@ -185,7 +190,7 @@ def optimal_dwell(x: float, y: float, theta: float, r: float, R: float) -> Dwell
     entry = State(x, y, theta)
     best: DwellResult | None = None
     for name, turn in (("L", 1), ("R", -1)):
-        res = _first_exit(x, y, theta, turn, r, R)
+        res = _first_exit(x, y, theta, turn, r, R, on_circle=True)
         if res is None:  # pragma: no cover - impossible for a feasible entry
             continue
         phi, ex = res
