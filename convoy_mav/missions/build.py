@@ -98,7 +98,27 @@ def _dialect(ap):
     return d
 
 
+JOIN_TRIES = 24   # join times tried per aircraft, spread over one lap before the common join
+
+
 def _flight(plan, ap, opts: tl.Options, t_join: float, transit_alt: float) -> tl.Flight:
+    """The aircraft's flight joining its slot at t_join or up to one lap earlier: the join point
+    moves round the circle with the join time, which changes the staging geometry; the first
+    one with a safe exit arc wins."""
+    last = None
+    for j in range(JOIN_TRIES):
+        try:
+            return _flight_at(plan, ap, opts, t_join - j * plan.lap_s / JOIN_TRIES, transit_alt,
+                              entries_after_s=t_join)
+        except MissionError as exc:
+            if "cannot reach" not in str(exc):
+                raise
+            last = exc
+    raise last
+
+
+def _flight_at(plan, ap, opts: tl.Options, t_join: float, transit_alt: float,
+               entries_after_s: float) -> tl.Flight:
     if ap.radius_m < opts.turn_radius_m - 1e-6:
         raise MissionError(f"{ap.name} item NAV_LOITER_UNLIM: radius {ap.radius_m:.1f} m is below the "
                            f"aircraft's turn radius {opts.turn_radius_m:.1f} m; expected >= it")
@@ -108,7 +128,7 @@ def _flight(plan, ap, opts: tl.Options, t_join: float, transit_alt: float) -> tl
                           direction=_sign(ap.direction), airspeed_mps=ap.airspeed_mps,
                           phase_rad=ap.phase_rad, circle_alt_m=ap.altitude_m,
                           transit_alt_m=transit_alt, t_join_s=t_join, r_m=plan.sensor_radius_m,
-                          opts=opts)
+                          opts=opts, entries_after_s=entries_after_s)
 
 
 def _join_time(plan, m: int, lead_frac: float) -> tuple[float, float]:
@@ -130,8 +150,10 @@ def build_fleet(plan, opts: tl.Options | None = None) -> Fleet:
         raise MissionError("plan has no aircraft; expected at least one")
     wind = (opts.wind_e_mps, opts.wind_n_mps)
     step = opts.layer_step_m or opts.min_separation_m
+    # Aircraft leaving one launch point are not separated there by any plan: they launch one at
+    # a time, and separation is judged once each is this far out.
     clear = opts.launch_clear_m if opts.launch_clear_m is not None else \
-        opts.min_separation_m + max(ap.radius_m for ap in plan.aircraft)
+        2.0 * (opts.min_separation_m + max(ap.radius_m for ap in plan.aircraft))
     warnings: list[str] = []
     # the earliest cycle in which every aircraft can reach its join point
     flights = None

@@ -214,12 +214,14 @@ def _circle_entries(track: CircleTrack, phi_join: float, t_join: float, r_m: flo
 def plan_flight(*, index: int, name: str, launch: tuple[float, float], circle_center: tuple[float, float],
                 circle_radius_m: float, direction: int, airspeed_mps: float, phase_rad: float,
                 circle_alt_m: float, transit_alt_m: float, t_join_s: float, r_m: float,
-                opts: Options, n_entries: int = 3) -> Flight:
+                opts: Options, n_entries: int = 3, entries_after_s: float | None = None) -> Flight:
     """Lay out and time one aircraft's flight so that it is on its slot when it reaches J at t_join_s.
 
-    `phase_rad` is the slot's angle about its circle centre at plan time 0; `t_join_s` is the
-    common join time (seconds after T0, the common start). Raises MissionError when no staging
-    geometry reaches J in time (t_join_s too early for this aircraft).
+    `phase_rad` is the slot's angle about its circle centre at plan time 0; `t_join_s` is this
+    aircraft's join time (seconds after T0, the common start): any time puts it on its slot,
+    the builder picks one whose staging geometry is robust. Entries into the convoy disk are
+    listed from `entries_after_s` (default: the join). Raises MissionError when no staging
+    geometry reaches J at t_join_s with a safe exit arc.
     """
     wind = (opts.wind_e_mps, opts.wind_n_mps)
     V = airspeed_mps
@@ -263,51 +265,47 @@ def plan_flight(*, index: int, name: str, launch: tuple[float, float], circle_ce
 
     leg_min = max(opts.min_leg_factor * R_s, 1.3 * R_s)
     leg_span = V * lap_s * 2.5 + 4 * R_s
+    grid = np.linspace(leg_min, leg_min + leg_span, 200)
+    vals = [layout(float(leg)) for leg in grid]
+    ok = np.array([g is not None and ARC_MARGIN_RAD <= g["alpha"] <= TWO_PI - ARC_MARGIN_RAD for g in vals])
+    base = np.array([g["t_arr"] + g["t_arc"] + g["t_leg"] if g is not None else np.inf for g in vals])
+    pair_ok = ok[1:] & ok[:-1]
+
+    def total(leg: float, k: int) -> float:
+        gm = layout(leg)
+        return gm["t_arr"] + gm["t_arc"] + k * lap_s + gm["t_leg"] - t_join_s
+
     best = None
-    grid = np.linspace(leg_min, leg_min + leg_span, 600)
-    vals = []
-    for leg in grid:
-        g = layout(float(leg))
-        vals.append(g)
-    # total time for k laps: t_arr + t_arc + k*lap + t_leg; find leg where it equals t_join_s
-    for k in range(0, 256):
-        for j in range(1, len(grid)):
-            g0, g1 = vals[j - 1], vals[j]
-            if g0 is None or g1 is None:
+    if ok.any():
+        k_max = int(max(0.0, (t_join_s - base[ok].min()) // lap_s)) + 1
+        for k in range(0, min(k_max, 255) + 1):
+            f = base + k * lap_s - t_join_s
+            cross = pair_ok & (np.sign(f[1:]) != np.sign(f[:-1]))
+            idx = np.flatnonzero(cross)
+            if idx.size == 0:
                 continue
-            if not (ARC_MARGIN_RAD <= g0["alpha"] <= TWO_PI - ARC_MARGIN_RAD
-                    and ARC_MARGIN_RAD <= g1["alpha"] <= TWO_PI - ARC_MARGIN_RAD):
-                continue
-            f0 = g0["t_arr"] + g0["t_arc"] + k * lap_s + g0["t_leg"] - t_join_s
-            f1 = g1["t_arr"] + g1["t_arc"] + k * lap_s + g1["t_leg"] - t_join_s
-            if f0 == 0 or f0 * f1 < 0:
-                lo, hi, flo = float(grid[j - 1]), float(grid[j]), f0
-                for _ in range(60):
-                    mid = 0.5 * (lo + hi)
-                    gm = layout(mid)
-                    fm = gm["t_arr"] + gm["t_arc"] + k * lap_s + gm["t_leg"] - t_join_s
-                    if (fm < 0) == (flo < 0):
-                        lo, flo = mid, fm
-                    else:
-                        hi = mid
-                best = (k, 0.5 * (lo + hi))
-                break
-        if best is not None:
-            break
-        # once even the shortest layout with k laps is later than t_J, more laps cannot help
-        earliest = min((g["t_arr"] + g["t_arc"] + k * lap_s + g["t_leg"]) for g in vals if g)
-        if earliest > t_join_s:
+            j = int(idx[0]) + 1
+            lo, hi, flo = float(grid[j - 1]), float(grid[j]), float(f[j - 1])
+            for _ in range(50):   # bisection: the total time is continuous between grid points
+                mid = 0.5 * (lo + hi)
+                fm = total(mid, k)
+                if (fm < 0) == (flo < 0):
+                    lo, flo = mid, fm
+                else:
+                    hi = mid
+            best = (k, 0.5 * (lo + hi))
             break
     if best is None:
-        earliest = min((g["t_arr"] + g["t_arc"] + g["t_leg"]) for g in vals if g)
-        raise MissionError(f"{name}: cannot reach its join point by t={t_join_s:.1f} s "
-                           f"(earliest {earliest:.1f} s); plan a later join")
+        earliest = float(base[np.isfinite(base)].min()) if np.isfinite(base).any() else math.inf
+        raise MissionError(f"{name}: cannot reach its join point by t={t_join_s:.1f} s with a safe "
+                           f"staging exit (earliest arrival {earliest:.1f} s); plan a later join")
     k, leg = best
     g = layout(leg)
     t_exit = g["t_arr"] + g["t_arc"] + k * lap_s
     t_join = t_exit + g["t_leg"]
     hold_time = max(0.0, round(t_exit - g["t_arr"] - 0.5 * lap_s, 1))
-    entries = _circle_entries(track, phi_j, t_join, r_m, n_entries)
+    t_from = t_join if entries_after_s is None else max(t_join, entries_after_s)
+    entries = _circle_entries(track, track.angle_after(phi_j, t_from - t_join), t_from, r_m, n_entries)
     # ArduPlane may leave up to 10 deg (course) before E; the path change is second order:
     # arc a*R_s replaced by a chord, plus the leg's cos error -> bound on the time saved.
     a = EXIT_WINDOW_RAD
