@@ -188,6 +188,10 @@ def _sized(sc: Scenario, r: float, R: float, gamma: float, we: float, wn: float)
     except ValueError as exc:
         raise ScenarioError("plan.handoff_margin_s", str(exc)) from None
     n = fs.n
+    if n > MAX_FLEET:
+        raise PlanError(f"plan.handoff_margin_s = {pl.handoff_margin_s:g} s needs {n} aircraft (at most "
+                        f"{MAX_FLEET}): no fleet of up to {MAX_FLEET} aircraft gives each handoff that "
+                        f"much slack with a dwell of {ct.dwell_s:.2f} s per {ct.lap_s:.2f} s lap")
     while True:
         pc = protection_circles(r, R, n, airspeed_mps=V, direction=pl.direction, layout=pl.layout,
                                 gamma_rad=gamma, wind_e_mps=we, wind_n_mps=wn, separation_samples=0)

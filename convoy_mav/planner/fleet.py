@@ -57,7 +57,10 @@ def fleet_sizing_times(lap_s: float, dwell_s: float, handoff_margin_s: float = 0
     if handoff_margin_s >= dwell_s:
         raise ValueError(f"handoff_margin_s={handoff_margin_s!r} s must be shorter than the dwell "
                          f"{dwell_s:.3f} s")
-    while dwell_s - lap_s / n < handoff_margin_s - tol:
+    if handoff_margin_s > 0:
+        # dwell - lap/n >= margin  <=>  n >= lap / (dwell - margin)
+        n = max(n0, _ceil_tol(lap_s / (dwell_s - handoff_margin_s)))
+    while dwell_s - lap_s / n < handoff_margin_s - tol:   # guard against rounding
         n += 1
     slack = dwell_s - lap_s / n
     if abs(slack) <= tol:
