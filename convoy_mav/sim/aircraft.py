@@ -27,7 +27,7 @@ rate). Time only advances in ``step``; the same inputs and seed give the same fl
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from convoy_mav import geo
 from convoy_mav.sim import guidance as gd
@@ -246,7 +246,9 @@ class Aircraft:
         if params:
             p.update({k: float(v) for k, v in params.items()})
         self.params: dict[str, float] = p
-        self._limits = limits or AirframeLimits()
+        self._base_limits = limits or AirframeLimits()
+        self._limits = self._base_limits
+        self._sync_limits()
         w = float(wind_speed_mps)
         self._wind_e = -w * math.sin(math.radians(wind_from_deg))   # wind blows *from* that bearing
         self._wind_n = -w * math.cos(math.radians(wind_from_deg))
@@ -445,12 +447,15 @@ class Aircraft:
             target_airspeed_mps=self._cruise_eas())
 
     def expected_loiter_radius_m(self, radius_m: float, alt_m: float | None = None) -> float:
-        """Steady calm-air radius this aircraft will fly for a commanded radius (see guidance)."""
+        """Steady calm-air radius this aircraft will fly for a commanded radius at a relative
+        altitude, at its cruise speed (guidance.steady_loiter_radius_m). In wind it is the mean
+        radius to within about 1 %."""
         alt = self._s.up_m if alt_m is None else alt_m
         v = self._cruise_eas() * self._eas2tas(alt)
         return gd.steady_loiter_radius_m(self.loiter_aim_radius_m(radius_m, alt), v,
                                          period_s=self._period(),
-                                         turn_efficiency=self.params["SIM_TURN_EFF"])
+                                         turn_efficiency=self._limits.turn_efficiency,
+                                         roll_limit_deg=math.degrees(self._roll_limit_rad()))
 
     # ------------------------------------------------------------------ commands
     def set_mission(self, items: list[SimItem]) -> None:
@@ -589,13 +594,13 @@ class Aircraft:
         self._carry_s = total - n * TICK_S
         if self._carry_s < 0.0:
             self._carry_s = 0.0
-        s, lim = self._s, self._limits
+        s = self._s
         for _ in range(n):
             if self._ticks % NAV_DIVIDER == 0:
                 self._nav_tick()
             we = self._wind_e + self._gusts.east_mps
             wn = self._wind_n + self._gusts.north_mps
-            advance(s, lim, TICK_S, bank_cmd_rad=self._bank_cmd, climb_cmd_mps=self._climb_cmd,
+            advance(s, self._limits, TICK_S, bank_cmd_rad=self._bank_cmd, climb_cmd_mps=self._climb_cmd,
                     eas_cmd_mps=self._eas_cmd(), eas2tas=self._k_tas, wind_east_mps=we,
                     wind_north_mps=wn)
             self._ticks += 1
@@ -621,8 +626,7 @@ class Aircraft:
         return self.params["AIRSPEED_CRUISE"] if self._ap else self.params["FW_AIRSPD_TRIM"]
 
     def _eas2tas(self, rel_alt_m: float) -> float:
-        return eas2tas_air(self.home_alt_amsl_m + rel_alt_m,
-                           self.params.get("SIM_AIR_TEMP_C", self._limits.air_temp_c))
+        return eas2tas_air(self.home_alt_amsl_m + rel_alt_m, self._limits.air_temp_c)
 
     def _period(self) -> float:
         return self.params["NAVL1_PERIOD"] if self._ap else self.params["NPFG_PERIOD"]
@@ -883,19 +887,29 @@ class Aircraft:
             k += 1
         return None
 
+    def _sync_limits(self) -> None:
+        """The SIM_* parameters (settable over PARAM_SET) are the airframe's physics."""
+        k = self.params.get("SIM_TURN_EFF", self._base_limits.turn_efficiency)
+        t = self.params.get("SIM_AIR_TEMP_C", self._base_limits.air_temp_c)
+        if k != self._limits.turn_efficiency or t != self._limits.air_temp_c:
+            if not 0.05 <= k <= 1.0:
+                k = min(max(k, 0.05), 1.0)
+            self._limits = replace(self._base_limits, turn_efficiency=k, air_temp_c=t)
+
     # --- the 10 Hz loop
     def _nav_tick(self) -> None:
         s = self._s
+        self._sync_limits()
         self._gusts.update(NAV_DT_S)
         self._k_tas = self._eas2tas(s.up_m)
         p = self.params
         if self._ap and not self._armed and self.time_s >= p.get("SIM_ORIGIN_S", 20.0):
             self._field_elev_m = self.home_alt_amsl_m  # GPS origin known while still disarmed
         eas_t = self._eas_target
-        if self._ap and p.get("MIN_GROUNDSPD", 0.0) > 0.0:
+        if self._ap and p.get("MIN_GROUNDSPD", 0.0) > 0.0 and s.airborne:
+            # TECS: at least the measured airspeed plus the ground-speed deficit
             deficit = p["MIN_GROUNDSPD"] - math.hypot(s.vel_east_mps, s.vel_north_mps)
-            if deficit > 0.0:
-                eas_t = min(eas_t + deficit, p["AIRSPEED_MAX"])
+            eas_t = min(max(eas_t, s.eas_mps + deficit / self._k_tas), p["AIRSPEED_MAX"])
         self._eas_cmd_cached = eas_t
         nav = self._nav
         kind = nav.kind

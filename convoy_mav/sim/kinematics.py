@@ -131,13 +131,14 @@ def advance(s: DubinsState, lim: AirframeLimits, dt_s: float, *, bank_cmd_rad: f
         bank_cmd_rad = max_bank
     elif bank_cmd_rad < -max_bank:
         bank_cmd_rad = -max_bank
-    rate = (bank_cmd_rad - s.bank_rad) / lim.roll_tau_s
-    max_rate = math.radians(lim.max_roll_rate_dps)
-    if rate > max_rate:
-        rate = max_rate
-    elif rate < -max_rate:
-        rate = -max_rate
-    s.bank_rad += rate * dt_s
+    err = bank_cmd_rad - s.bank_rad
+    d_bank = err * dt_s / lim.roll_tau_s if lim.roll_tau_s > dt_s else err   # never overshoot
+    max_step = math.radians(lim.max_roll_rate_dps) * dt_s
+    if d_bank > max_step:
+        d_bank = max_step
+    elif d_bank < -max_step:
+        d_bank = -max_step
+    s.bank_rad += d_bank
 
     # speed: acceleration-limited approach to the target EAS
     dv = eas_cmd_mps - s.eas_mps
