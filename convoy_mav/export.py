@@ -175,9 +175,12 @@ def render_png(plan, fleet: Fleet) -> bytes:
     return buf.getvalue()
 
 
-def write_plan_dir(plan, out_dir: Path, *, timing: str = "mission", opts=None) -> list[Path]:
-    """Build every aircraft's mission and write the plan directory atomically; returns the paths."""
-    fleet, missions, seqs = build_missions(plan, timing=timing, opts=opts)   # refusals raise here
+def write_plan_dir(plan, out_dir: Path, *, timing: str = "mission", opts=None,
+                   fleet: Fleet | None = None) -> list[Path]:
+    """Build every aircraft's mission and write the plan directory atomically; returns the paths.
+    timing: "mission" (form a, staging holds end by themselves) or "release" (form b, staging
+    loiters wait for the ground; plan.json's schedule says when to release each aircraft)."""
+    fleet, missions, seqs = build_missions(plan, timing=timing, opts=opts, fleet=fleet)   # refusals raise here
     out_dir = Path(out_dir)
     files = {ap.name: {"waypoints": f"{ap.name}.waypoints", "qgc_plan": f"{ap.name}.plan"} for ap in plan.aircraft}
     texts: dict[str, str] = {}

@@ -1,0 +1,99 @@
+"""Helpers for the mission/export tests: real scenarios planned once per session, built both ways,
+and a MAVSDK ground station that sees a heartbeat-only autopilot on 127.0.0.1 (for its importers)."""
+
+from __future__ import annotations
+
+import socket
+import threading
+import time
+from contextlib import contextmanager
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+SCENARIOS = REPO / "missions"
+GOLDEN = REPO / "missions" / "examples"
+
+
+def _free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+_PLANS: dict = {}
+_BUILT: dict = {}
+
+
+def plan_for(name: str):
+    from convoy_mav.plan import make_plan
+    from convoy_mav.scenario import load_scenario
+
+    if name not in _PLANS:
+        _PLANS[name] = make_plan(load_scenario(SCENARIOS / f"{name}.toml"))
+    return _PLANS[name]
+
+
+def built(name: str, timing: str = "mission"):
+    """(plan, fleet, missions, seqs) for a bundled scenario, cached for the session."""
+    from convoy_mav.missions.build import build_fleet, build_missions
+
+    key = (name, timing)
+    if key not in _BUILT:
+        plan = plan_for(name)
+        fleet_key = (name, "fleet")
+        if fleet_key not in _BUILT:
+            _BUILT[fleet_key] = build_fleet(plan)
+        fleet, missions, seqs = build_missions(plan, timing=timing, fleet=_BUILT[fleet_key])
+        _BUILT[key] = (plan, fleet, missions, seqs)
+    return _BUILT[key]
+
+
+def export_all(base: Path) -> dict:
+    """{scenario: plan dir} written by write_plan_dir for the ArduPilot and PX4 scenarios."""
+    from convoy_mav.export import write_plan_dir
+
+    out = {}
+    for name in ("default", "px4"):
+        d = base / name
+        write_plan_dir(plan_for(name), d, fleet=built(name)[1])
+        out[name] = d
+    return out
+
+
+@contextmanager
+def mavsdk_ground(autopilot_id: int):
+    """A MAVSDK 4.x ground station connected to a heartbeat-only vehicle (sysid 1, fixed wing,
+    MAV_AUTOPILOT autopilot_id) over 127.0.0.1; yields MissionRaw(system). MAVSDK's importers
+    need a System, and read the autopilot type from its heartbeat."""
+    from mavsdk import ComponentType, Configuration, Mavsdk
+    from mavsdk.plugins.mission_raw import MissionRaw
+    from pymavlink import mavutil
+
+    port = _free_udp_port()
+    m = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
+    stop = threading.Event()
+    conn = None
+    th = None
+    try:
+        assert int(m.add_any_connection(f"udpin://127.0.0.1:{port}")) == 0
+        conn = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=1, source_component=1)
+
+        def beat():
+            while not stop.is_set():
+                conn.mav.heartbeat_send(1, autopilot_id, 0, 0, 3)   # FIXED_WING, ACTIVE
+                time.sleep(0.1)
+
+        th = threading.Thread(target=beat, daemon=True)
+        th.start()
+        system = m.first_autopilot(5.0)
+        assert system is not None, "MAVSDK saw no autopilot heartbeat on loopback"
+        yield MissionRaw(system)
+    finally:
+        stop.set()
+        if th is not None:
+            th.join(2.0)
+        if conn is not None:
+            conn.close()
+        m.destroy()
