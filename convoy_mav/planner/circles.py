@@ -198,12 +198,14 @@ def _slack_at(circles: ProtectionCircles, radius_m: float, airspeed_mps: float,
     if beta >= math.pi:
         return math.inf
     turn = DIRECTIONS[circles.slots[0].direction]
-    dws, lap = [], None
+    dws, lap, seen = [], None, {}
     for s in circles.slots:
         g = math.atan2(s.center_n_m, s.center_e_m) if d > 0 else circles.gamma_rad
-        t = chord_timing(radius_m, d, r, g, turn, airspeed_mps, wind_e_mps, wind_n_mps)
-        dws.append(t.dwell_s)
-        lap = t.lap_s
+        key = round(g, 12)
+        if key not in seen:   # the shared layout has one circle: time it once
+            seen[key] = chord_timing(radius_m, d, r, g, turn, airspeed_mps, wind_e_mps, wind_n_mps)
+        dws.append(seen[key].dwell_s)
+        lap = seen[key].lap_s
     return (sum(dws) - lap) / k
 
 
@@ -241,7 +243,7 @@ def radius_margin(circles: ProtectionCircles, *, airspeed_mps: float, wind_e_mps
     # Downward: scan to where the circle would leave the disk, but no further than R/2 (a flown
     # circle far inside the commanded one is not a realistic tracking error).
     bottom = max(abs(d - r) + tol_m, 0.5 * R) - R
-    grid = np.linspace(0.0, bottom, 200)
+    grid = np.linspace(0.0, bottom, 41)
     down = bottom
     for a, b in zip(grid[:-1], grid[1:]):
         if f(b) < 0:

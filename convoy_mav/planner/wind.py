@@ -101,8 +101,10 @@ class CircleTrack:
         """Cumulative time from angle 0 along the direction of flight, on a fine grid."""
         n = 2048
         sweep = np.linspace(0.0, TWO_PI, n + 1)
-        dt = np.array([self.time_s(float(self.direction * a), float(b - a), panels=1)
-                       for a, b in zip(sweep[:-1], sweep[1:])])
+        half = 0.5 * (sweep[1:] - sweep[:-1])
+        mid = 0.5 * (sweep[1:] + sweep[:-1])
+        s = mid[:, None] + half[:, None] * _GL_X[None, :]
+        dt = np.sum(half[:, None] * _GL_W[None, :] * self.radius_m / self.groundspeed(self.direction * s), axis=1)
         return sweep, np.concatenate([[0.0], np.cumsum(dt)])
 
     def angle_after(self, phi_start: float, t_s: float) -> float:
