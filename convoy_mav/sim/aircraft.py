@@ -937,19 +937,18 @@ class Aircraft:
                 self._climb_cmd = -min(sink_max, 2.0)
 
     def _takeoff_tick(self, nav: _Nav) -> float:
+        """Full-throttle roll, rotate at 85 % of cruise, climb at the airframe's full-throttle
+        rate (not TECS_CLMB_MAX) on the take-off line: ArduPlane SITL's logs take ~10 s to 60 m."""
         s = self._s
-        p = self.params
-        climb_max = p.get("TECS_CLMB_MAX", p.get("FW_T_CLMB_MAX", 5.0))
         if not self._armed:
             self._climb_cmd = 0.0
             return 0.0
         if not s.airborne:
-            vmin = p["AIRSPEED_MIN"] if self._ap else p["FW_AIRSPD_MIN"]
-            if s.eas_mps >= 1.2 * vmin:
+            if s.eas_mps >= 0.85 * self._cruise_eas():
                 s.airborne = True                      # rotate
             self._climb_cmd = 0.0
             return 0.0
-        self._climb_cmd = climb_max
+        self._climb_cmd = self._limits.climb_max_mps
         if s.up_m >= nav.alt_m:
             if self._ap:
                 self._text(f"Takeoff complete at {s.up_m:.2f}m")

@@ -62,10 +62,11 @@ class AirframeLimits:
     max_bank_deg: float = 65.0          # structural/aerodynamic bank limit (the autopilot's is lower)
     max_roll_rate_dps: float = 90.0     # bank-rate limit
     roll_tau_s: float = 0.5             # closed-loop roll time constant (ArduPlane RLL2SRV_TCONST)
-    climb_max_mps: float = 5.0
-    sink_max_mps: float = 5.0
+    climb_max_mps: float = 10.0         # at full throttle (ArduPlane SITL's take-off climb)
+    sink_max_mps: float = 10.0
     vert_accel_mps2: float = 3.0
-    accel_mps2: float = 2.0             # airspeed change limit
+    accel_mps2: float = 2.0             # airspeed change limit in flight
+    ground_accel_mps2: float = 7.0      # take-off roll at full throttle (SITL: 0-15 m/s in 2 s)
     turn_efficiency: float = 0.748      # k above; 1.0 = coordinated turn
     air_temp_c: float = 30.0            # simulated air temperature (SITL-like)
 
@@ -142,7 +143,7 @@ def advance(s: DubinsState, lim: AirframeLimits, dt_s: float, *, bank_cmd_rad: f
 
     # speed: acceleration-limited approach to the target EAS
     dv = eas_cmd_mps - s.eas_mps
-    step = lim.accel_mps2 * dt_s
+    step = (lim.accel_mps2 if s.airborne else lim.ground_accel_mps2) * dt_s
     s.eas_mps += step if dv > step else (-step if dv < -step else dv)
     s.tas_mps = s.eas_mps * eas2tas
 

@@ -47,7 +47,7 @@ def test_execution_starts_after_the_home_slot(personality, first):
     t_to = _of(events, "reached")[0][0]
     # the take-off climbs to p7 on the current heading (east), then the next item starts
     k = s[:, 0] <= t_to
-    assert s[k, 3].max() == pytest.approx(60.0, abs=1.0)
+    assert 60.0 <= s[k, 3].max() < 62.0                  # SITL: "Takeoff complete at 60.69m"
     assert np.abs(s[k, 2]).max() < 1.0 and s[k, 1][-1] > 100.0
     if personality == "ardupilot":
         texts = [e.text for _t, e in _of(events, "text")]
