@@ -149,3 +149,18 @@ def test_brute_force_never_beats_analytic_and_matches_it(R, ratio, psi, rel):
     # the analytic path itself, simulated, stays inside for the dwell it claims
     flown = dwell_of_sequence(x, y, theta, r, R, res.sequence, res.switch_time or 0.0)
     assert flown == pytest.approx(res.dwell, abs=2e-3 * R)
+
+
+def test_eq23_heading_follows_the_rotation():
+    """Eq. 23 prints the heading as +-asin(r/R) - angle; rotating Theorem 3.4's base states by
+    `angle` gives +-asin(r/R) + angle. Only the latter reaches the global optimum in general."""
+    r, R, angle = 10.0, 15.0, 0.7
+    best = global_optimum_dwell(r, R)
+    b = math.asin(r / R)
+    px, py = -r * math.cos(angle), -r * math.sin(angle)
+    for sign in (1, -1):
+        assert optimal_dwell(px, py, sign * b + angle, r, R).dwell == pytest.approx(best, rel=1e-12)
+        printed = optimal_dwell(px, py, sign * b - angle, r, R)
+        assert printed.dwell < best - 1e-3          # short of the optimum, and needs a switch
+        assert len(printed.sequence) == 2
+        assert not is_optimal_entry(px, py, sign * b - angle, r, R)

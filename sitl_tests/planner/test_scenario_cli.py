@@ -296,3 +296,13 @@ def test_console_script_runs_as_a_real_process(tmp_path):
     assert res.stderr.startswith("convoy-mav plan: error: aircraft.max_bank_deg: 90 is out of range")
     helped = subprocess.run([*cmd, "plan", "--help"], capture_output=True, text=True, timeout=60)
     assert helped.returncode == 0 and "--json" in helped.stdout and "--out" in helped.stdout
+
+
+def test_out_writes_the_plan_directory(tmp_path, capsys):
+    out = tmp_path / "plan_out"
+    assert main(["plan", str(MISSIONS / "px4.toml"), "--out", str(out)]) == 0
+    assert f"wrote {out}" in capsys.readouterr().out
+    doc = json.loads((out / "plan.json").read_text())
+    plan = make_plan(load_scenario(MISSIONS / "px4.toml"))
+    assert len(doc["aircraft"]) == plan.n_aircraft
+    assert all((out / f"{a.name}.waypoints").is_file() for a in plan.aircraft)
