@@ -153,14 +153,15 @@ def test_brute_force_never_beats_analytic_and_matches_it(R, ratio, psi, rel):
 
 def test_eq23_heading_follows_the_rotation():
     """Eq. 23 prints the heading as +-asin(r/R) - angle; rotating Theorem 3.4's base states by
-    `angle` gives +-asin(r/R) + angle. Only the latter reaches the global optimum in general."""
+    `angle` gives +-asin(r/R) + angle, and only that reaches the global optimum."""
     r, R, angle = 10.0, 15.0, 0.7
     best = global_optimum_dwell(r, R)
     b = math.asin(r / R)
     px, py = -r * math.cos(angle), -r * math.sin(angle)
     for sign in (1, -1):
         assert optimal_dwell(px, py, sign * b + angle, r, R).dwell == pytest.approx(best, rel=1e-12)
-        printed = optimal_dwell(px, py, sign * b - angle, r, R)
-        assert printed.dwell < best - 1e-3          # short of the optimum, and needs a switch
-        assert len(printed.sequence) == 2
         assert not is_optimal_entry(px, py, sign * b - angle, r, R)
+    # as printed, one state is short of the optimum and the other points out of the circle
+    assert optimal_dwell(px, py, b - angle, r, R).dwell < best - 1e-3
+    with pytest.raises(ValueError, match="point into"):
+        optimal_dwell(px, py, -b - angle, r, R)
