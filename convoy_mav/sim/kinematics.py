@@ -170,15 +170,17 @@ def advance(s: DubinsState, lim: AirframeLimits, dt_s: float, *, bank_cmd_rad: f
 
     # turn: psi_dot = -k g tan(bank) / V_tas  (positive bank = right = clockwise)
     v = s.tas_mps if s.tas_mps > 1.0 else 1.0
-    s.psi_rad += -lim.turn_efficiency * G_MPS2 * math.tan(s.bank_rad) / v * dt_s
+    d_psi = -lim.turn_efficiency * G_MPS2 * math.tan(s.bank_rad) / v * dt_s
+    psi_mid = s.psi_rad + 0.5 * d_psi         # midpoint heading: second-order accurate arcs
+    s.psi_rad += d_psi
     if s.psi_rad > math.pi:
         s.psi_rad -= 2.0 * math.pi
     elif s.psi_rad < -math.pi:
         s.psi_rad += 2.0 * math.pi
 
     # ground velocity = air velocity + wind
+    s.east_m += (s.tas_mps * math.cos(psi_mid) + wind_east_mps) * dt_s
+    s.north_m += (s.tas_mps * math.sin(psi_mid) + wind_north_mps) * dt_s
     s.vel_east_mps = s.tas_mps * math.cos(s.psi_rad) + wind_east_mps
     s.vel_north_mps = s.tas_mps * math.sin(s.psi_rad) + wind_north_mps
-    s.east_m += s.vel_east_mps * dt_s
-    s.north_m += s.vel_north_mps * dt_s
     s.up_m += s.climb_mps * dt_s

@@ -342,3 +342,35 @@ def test_geodetic_edge_agrees_with_convoy_mav_geo():
                                       a.home_alt_amsl_m)
     assert a.lat_deg == pytest.approx(lat, abs=1e-8) and a.lon_deg == pytest.approx(lon, abs=1e-8)
     assert a.alt_amsl_m == pytest.approx(a.home_alt_amsl_m + a.relative_alt_m)
+
+
+def test_coordinated_airframe_flies_exactly_loiter_radius():
+    # with a perfectly coordinated airframe the circle law has no steady offset: the flown radius
+    # is ArduPlane's loiter_radius() = r * EAS2TAS^2 (at 100 m: x1.0097)
+    from convoy_mav.sim.kinematics import eas2tas_isa
+    a = _airborne(params={"SIM_TURN_EFF": 1.0})
+    m = Mission("ardupilot")
+    m.add(CMD_NAV_LOITER_UNLIM, p3=150.0, at=(0.0, 500.0))
+    _start(a, m)
+    _ev, s = fly(a, 400.0)
+    r = radii(s, (0.0, 500.0), 250.0)
+    assert r.mean() == pytest.approx(150.0 * eas2tas_isa(100.0) ** 2, abs=0.1)
+    a.params["SIM_TURN_EFF"] = 0.748                     # PARAM_SET takes effect in flight
+    _ev, s = fly(a, 300.0)
+    assert radii(s, (0.0, 500.0), s[0, 0] + 150.0).mean() == pytest.approx(
+        a.expected_loiter_radius_m(150.0), abs=0.3)
+
+
+@pytest.mark.parametrize("personality", BOTH)
+def test_land_touches_down_and_disarms(personality):
+    from convoy_mav.sim.aircraft import CMD_NAV_LAND
+    a = _airborne(personality, start_heading_deg=90.0)
+    m = Mission(personality)
+    ld = m.add(CMD_NAV_LAND, at=(3000.0, 0.0), alt=0.0)
+    _start(a, m)
+    events, s = fly(a, 200.0)
+    kinds = [(e.kind, e.seq) for _t, e in events if e.kind in ("landed", "reached", "disarmed")]
+    assert kinds == [("landed", ld), ("reached", ld), ("disarmed", -1)]
+    assert not a.armed and not a.airborne and a.relative_alt_m == 0.0
+    fly(a, 10.0)
+    assert a.groundspeed_mps == 0.0
