@@ -270,6 +270,12 @@ def make_plan(sc: Scenario) -> Plan:
                         f"wider than commanded: set plan.flown_radius_error_m = [0, 18] to size for it")
 
     wind_report = _wind_report(sc, r, R, gamma, we, wn, n_req) if (wi.speed_mps > 0 and not wide) else None
+    if wind_report is not None and pl.center_bearing_deg is not None:
+        up = chord_timing(R, pc.center_dist_m, r, upwind_gamma(turn, wi.from_deg), turn, V, we, wn).dwell_s
+        if wind_report.chosen_dwell_s < 0.99 * up:
+            warnings.append(f"plan.center_bearing_deg {pl.center_bearing_deg:g} puts the inside arc off the "
+                            f"wind: dwell {wind_report.chosen_dwell_s:.2f} s against {up:.2f} s with the "
+                            f"centre at bearing {_bearing_deg(upwind_gamma(turn, wi.from_deg)):.1f} deg")
     if wind_report is not None and wind_report.blind_worst_covered_fraction < 1.0:
         warnings.append(f"in this wind a wind-blind plan ({wind_report.still_air_n} aircraft, eq. 24) "
                         f"would cover only {100 * wind_report.blind_worst_covered_fraction:.1f}% if its "

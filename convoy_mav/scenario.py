@@ -130,6 +130,8 @@ class _Section:
     def __init__(self, name: str, table: Any):
         self.name = name
         if not isinstance(table, dict):
+            if not name:
+                raise ScenarioError("scenario", f"expected a table of sections, got {_show(table)}")
             raise ScenarioError(name, f"expected a table [{name}], got {_show(table)}")
         self.t = table
         allowed = _SCHEMA[name]

@@ -164,41 +164,59 @@ def test_turn_radius_is_sized_for_worst_groundspeed_plus_margin():
     assert plan.wind.still_air_turn_radius_m == pytest.approx(400 / (9.80665 * math.tan(math.radians(30))) + 12.0)
 
 
-def test_simulated_coverage_in_wind_matches_the_plan():
-    """Integrate each aircraft's angle with RK4 (independent of the planner's quadrature) and
-    measure who is inside the convoy disk over two laps."""
-    plan = make_plan(_scenario())
-    we, wn = wind_vector_mps(W, 200.0)
-    dt = 0.01
-    n = int(2 * plan.lap_s / dt)
-    inside_any = 0
-    overlap_runs = []
-    run = 0.0
+def simulate_inside_counts(plan, we, wn, dt=0.01, laps=2.0):
+    """Integrate each aircraft's angle about its centre with RK4 (independent of the planner's
+    quadrature) and count the aircraft inside the convoy disk at every step."""
     states = [a.phase_rad for a in plan.aircraft]
-    turn = -1  # cw
+    R_, r_ = plan.turn_radius_m, plan.sensor_radius_m
 
-    def dphi(phi):
-        th = phi + turn * math.pi / 2
-        return turn * groundspeed_mps(th, V, we, wn) / R
+    def dphi(phi, turn, V_):
+        return turn * groundspeed_mps(phi + turn * math.pi / 2, V_, we, wn) / R_
 
-    for _ in range(n):
-        count = 0
+    counts = []
+    for _ in range(int(laps * plan.lap_s / dt)):
+        c = 0
         for i, a in enumerate(plan.aircraft):
-            px = a.center_e_m + R * math.cos(states[i])
-            py = a.center_n_m + R * math.sin(states[i])
-            count += math.hypot(px, py) <= r
+            turn = 1 if a.direction == "ccw" else -1
             p = states[i]
-            k1 = dphi(p)
-            k2 = dphi(p + dt / 2 * k1)
-            k3 = dphi(p + dt / 2 * k2)
-            k4 = dphi(p + dt * k3)
+            c += math.hypot(a.center_e_m + R_ * math.cos(p), a.center_n_m + R_ * math.sin(p)) <= r_
+            k1 = dphi(p, turn, a.airspeed_mps)
+            k2 = dphi(p + dt / 2 * k1, turn, a.airspeed_mps)
+            k3 = dphi(p + dt / 2 * k2, turn, a.airspeed_mps)
+            k4 = dphi(p + dt * k3, turn, a.airspeed_mps)
             states[i] = p + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        inside_any += count >= 1
-        if count >= 2:
+        counts.append(c)
+    return counts
+
+
+def _overlaps(counts, dt):
+    runs, run = [], 0.0
+    for c in counts:
+        if c >= 2:
             run += dt
         elif run:
-            overlap_runs.append(run)
+            runs.append(run)
             run = 0.0
-    assert inside_any == n                       # never a moment without an aircraft inside
+    return runs
+
+
+def test_simulated_coverage_in_wind_matches_the_plan():
+    plan = make_plan(_scenario())
+    counts = simulate_inside_counts(plan, *wind_vector_mps(W, 200.0))
+    assert min(counts) >= 1                      # never a moment without an aircraft inside
     # each handoff overlaps by the slack (0.455 s), to the sampling step
-    assert min(overlap_runs) == pytest.approx(plan.handoff_slack_s, abs=2 * dt)
+    assert min(_overlaps(counts, 0.01)) == pytest.approx(plan.handoff_slack_s, abs=0.02)
+
+
+def test_rotated_layout_in_wind_sizes_and_schedules_by_time():
+    """Rotated circles meet the wind at different angles, so their dwells differ; the plan must
+    still need more aircraft than the upwind shared circle and cover continuously."""
+    shared = make_plan(_scenario())
+    plan = make_plan(_scenario(plan__layout="rotated", aircraft__count=8, plan__layer_spacing_m=15.0))
+    dwells = sorted(a.dwell_s for a in plan.aircraft)
+    assert dwells[-1] - dwells[0] > 1.0
+    assert plan.n_required > shared.n_required
+    assert plan.covered_fraction == 1.0 and plan.handoff_slack_s >= 0
+    counts = simulate_inside_counts(plan, *wind_vector_mps(W, 200.0), dt=0.02, laps=1.2)
+    assert min(counts) >= 1
+    assert min(_overlaps(counts, 0.02)) == pytest.approx(plan.handoff_slack_s, abs=0.04)
