@@ -512,6 +512,8 @@ class Aircraft:
         mode = mode.upper()
         if mode not in MODES:
             return False
+        if mode == self._mode:
+            return True                   # re-selecting the current mode changes nothing
         if mode == "AUTO":
             if not self._has_mission():
                 return False

@@ -374,3 +374,18 @@ def test_land_touches_down_and_disarms(personality):
     assert not a.armed and not a.airborne and a.relative_alt_m == 0.0
     fly(a, 10.0)
     assert a.groundspeed_mps == 0.0
+
+
+def test_reselecting_the_mode_keeps_the_loiter_going():
+    a = _airborne()
+    m = Mission("ardupilot")
+    m.add(CMD_NAV_LOITER_TURNS, p1=5, p3=150.0, at=(0.0, 600.0))
+    _start(a, m)
+    fly(a, 120.0)
+    laps = a._nav.sum_deg
+    assert laps > 0.0
+    assert a.set_mode("AUTO") and a._nav.sum_deg == laps
+    a.set_mode("LOITER")
+    centre = a.loiter_center_enu_m
+    fly(a, 10.0)
+    assert a.set_mode("LOITER") and a.loiter_center_enu_m == centre
