@@ -279,7 +279,7 @@ def make_plan(sc: Scenario) -> Plan:
     if wind_report is not None and wind_report.blind_worst_covered_fraction < 1.0:
         warnings.append(f"in this wind a wind-blind plan ({wind_report.still_air_n} aircraft, eq. 24) "
                         f"would cover only {100 * wind_report.blind_worst_covered_fraction:.1f}% if its "
-                        f"chord fell downwind; this plan flies the chord into the wind")
+                        f"chord fell downwind; this plan sizes N from the dwell times in this wind")
 
     # Geodesy at the edge: ENU about the convoy (its ground) -> lat/lon.
     lat0, lon0, h0 = sc.convoy.lat_deg, sc.convoy.lon_deg, sc.convoy.ground_alt_m

@@ -69,7 +69,7 @@ def format_plan(plan) -> str:
         lines += [
             f"wind       {w.speed_mps:g} m/s from {w.from_deg:g} deg: chord flown into the wind "
             f"(centre bearing {w.chosen_center_bearing_deg:.1f} deg): dwell {w.chosen_dwell_s:.2f} s of "
-            f"{w.lap_s:.2f} s, N = {w.chosen_n}",
+            f"{w.lap_s:.2f} s, N = {w.chosen_n} from dwell vs lap time",
             f"           wind-blind: still air gives dwell {w.still_air_dwell_s:.2f} s of {w.still_air_lap_s:.2f} s, "
             f"N = {w.still_air_n}; chord downwind gives dwell {w.worst_dwell_s:.2f} s, N = {w.worst_n}; "
             f"{w.still_air_n} aircraft cover {100 * w.blind_worst_covered_fraction:.1f}% (downwind) to "
