@@ -31,7 +31,8 @@ from dataclasses import dataclass, replace
 
 from convoy_mav import geo
 from convoy_mav.sim import guidance as gd
-from convoy_mav.sim.kinematics import AirframeLimits, DubinsState, Gusts, advance, eas2tas_air
+from convoy_mav.sim.kinematics import (AirframeLimits, DubinsState, Gusts, advance, eas2tas_air,
+                                       eas2tas_isa)
 
 PHYSICS_HZ = 50
 NAV_DIVIDER = 5                  # guidance at PHYSICS_HZ / NAV_DIVIDER = 10 Hz
@@ -137,7 +138,8 @@ class _Nav:
 
     __slots__ = ("kind", "seq", "a_e", "a_n", "b_e", "b_n", "c_e", "c_n", "radius_m",
                  "direction", "alt_m", "hold", "hold_value", "xtrack", "force_heading",
-                 "on_circle", "sum_deg", "last_bearing", "t_start_s", "exiting", "done")
+                 "on_circle", "sum_deg", "last_bearing", "t_start_s", "exiting", "done",
+                 "turn_angle_deg")
 
     def __init__(self, kind: str, seq: int = -1):
         self.kind = kind          # "ground" "takeoff" "line" "loiter" "land" "wings_level"
@@ -157,6 +159,7 @@ class _Nav:
         self.t_start_s = -1.0
         self.exiting = False
         self.done = False
+        self.turn_angle_deg = 90.0    # turn onto the next leg (ArduPlane's next_turn_angle)
 
 
 class LocalGeodetic:
@@ -785,6 +788,12 @@ class Aircraft:
             nav.b_e, nav.b_n, nav.alt_m = self._item_pos(seq)
             if math.hypot(nav.b_e - nav.a_e, nav.b_n - nav.a_n) < 1.0:
                 nav.a_e, nav.a_n = s.east_m, s.north_m
+            nxt = self._next_nav_pos(seq)
+            if nxt is not None and self._mission[seq + 1:] and \
+                    self._next_nav_cmd(seq) == CMD_NAV_WAYPOINT:
+                h1 = math.atan2(nav.b_n - nav.a_n, nav.b_e - nav.a_e)
+                h2 = math.atan2(nxt[1] - nav.b_n, nxt[0] - nav.b_e)
+                nav.turn_angle_deg = abs(math.degrees(_wrap_pi(h2 - h1)))
             self._alt_target_m = nav.alt_m
             self._nav = nav
             return True
@@ -871,6 +880,14 @@ class Aircraft:
         else:
             self._text("Mission finished, loitering")
             self._enter_hold_here()
+
+    def _next_nav_cmd(self, after: int) -> int | None:
+        for it in self._mission[after + 1:]:
+            if it.command < NAV_CMD_LIMIT:
+                return it.command
+            if it.command == CMD_DO_JUMP:
+                return None
+        return None
 
     def _next_nav_pos(self, after: int) -> tuple[float, float] | None:
         k = after + 1
@@ -982,7 +999,12 @@ class Aircraft:
         gs = math.hypot(s.vel_east_mps, s.vel_north_mps)
         l1 = gd.l1_distance_m(self._period(), self._damping(), max(gs, 0.1))
         if self._ap:
-            acc = min(self.params["WP_RADIUS"] * self._k_tas ** 2, l1)   # turn_distance()
+            # turn_distance(): WP_RADIUS * EAS2TAS^2 (the autopilot's estimate), at most L1,
+            # shrunk linearly for turns under 90 degrees
+            k2 = eas2tas_isa(s.up_m + self._field_elev_m) ** 2
+            acc = min(self.params["WP_RADIUS"] * k2, l1)
+            if nav.turn_angle_deg < 90.0:
+                acc *= nav.turn_angle_deg / 90.0
         else:
             acc = max(self.params["NAV_ACC_RAD"], l1)
         if dist <= acc:

@@ -389,3 +389,18 @@ def test_reselecting_the_mode_keeps_the_loiter_going():
     centre = a.loiter_center_enu_m
     fly(a, 10.0)
     assert a.set_mode("LOITER") and a.loiter_center_enu_m == centre
+
+
+def test_ardupilot_waypoint_acceptance_shrinks_for_straight_legs():
+    # turn_distance(): min(WP_RADIUS * EAS2TAS^2, L1), scaled by turn angle / 90 below 90 deg
+    a = _airborne(start_heading_deg=0.0)
+    m = Mission("ardupilot")
+    straight = m.add(CMD_NAV_WAYPOINT, at=(0.0, 1500.0))
+    corner = m.add(CMD_NAV_WAYPOINT, at=(0.0, 3000.0))
+    m.add(CMD_NAV_WAYPOINT, at=(2000.0, 3000.0))       # 90-degree turn at `corner`
+    _start(a, m)
+    events, s = fly(a, 200.0)
+    at = {e.seq: t for t, e in _of(events, "reached")}
+    row = {k: s[np.searchsorted(s[:, 0], at[k])] for k in (straight, corner)}
+    assert 3000.0 - row[corner][2] == pytest.approx((1 / math.pi) * 0.75 * 15.0 * 23.5, abs=5.0)
+    assert abs(1500.0 - row[straight][2]) < 5.0           # 0-degree turn: at the point itself
