@@ -143,7 +143,11 @@ class Link:
     """One MAVLink connection as a ground station (sysid 255, compid 190)."""
 
     def __init__(self, endpoint: str | Endpoint, *, signing_key: bytes | None = None,
-                 heartbeat_hz: float = 1.0, sysid: int = GCS_SYSID, compid: int = GCS_COMPID):
+                 heartbeat_hz: float = 1.0, sysid: int = GCS_SYSID, compid: int = GCS_COMPID,
+                 on_message: Callable | None = None):
+        """on_message(msg): called from the reader thread with every message received
+        (e.g. a telemetry recorder); it must be quick and must not raise."""
+        self.on_message = on_message
         self.endpoint = endpoint if isinstance(endpoint, Endpoint) else parse_endpoint(endpoint)
         self.sysid = sysid
         self.compid = compid
@@ -235,6 +239,8 @@ class Link:
                 self.bad_signatures += 1
             return
         self.received += 1
+        if self.on_message is not None:
+            self.on_message(msg)
         now = time.monotonic()
         src = msg.get_srcSystem()
         self._latest[(src, mtype)] = (msg, now)
@@ -300,7 +306,8 @@ class Link:
 class GroundStation:
     """Several links; finds the link each vehicle is heard on. A context manager."""
 
-    def __init__(self, endpoints: Iterable[str], *, signing_key: bytes | None = None):
+    def __init__(self, endpoints: Iterable[str], *, signing_key: bytes | None = None,
+                 on_message: Callable | None = None):
         self.links: list[Link] = []
         try:
             seen = set()
@@ -309,7 +316,7 @@ class GroundStation:
                 if e.url in seen:          # shared mode: one link, several systems behind it
                     continue
                 seen.add(e.url)
-                self.links.append(Link(e, signing_key=signing_key))
+                self.links.append(Link(e, signing_key=signing_key, on_message=on_message))
         except BaseException:
             self.close()
             raise
