@@ -116,6 +116,8 @@ class Plan:
     min_separation_m: float = math.inf    # achieved smallest 3-D distance between aircraft
     radius_error_min_m: float | None = None  # flown radius R+delta still covering: delta range
     radius_error_max_m: float | None = None
+    radius_error_margin_min_m: float | None = None  # same, keeping handoff_margin_s of slack
+    radius_error_margin_max_m: float | None = None
     fleet: FleetSizing | None = None
     wind: WindReport | None = None
 
@@ -262,6 +264,8 @@ def make_plan(sc: Scenario) -> Plan:
                         f"plan.min_separation_m {pl.min_separation_m:g} m; raise plan.layer_spacing_m")
 
     margin = radius_margin(pc, airspeed_mps=V, wind_e_mps=we, wind_n_mps=wn)
+    margin_s = (radius_margin(pc, airspeed_mps=V, wind_e_mps=we, wind_n_mps=wn, min_slack_s=pl.handoff_margin_s)
+                if pl.handoff_margin_s > 0 else margin)
     if (ac.autopilot == "ardupilot" and margin.delta_max_m is not None and not wide
             and margin.delta_max_m < ARDUPLANE_RADIUS_ERROR_M[1]):
         warnings.append(f"coverage holds only while the flown radius is within {margin.delta_min_m:+.1f} "
@@ -321,6 +325,7 @@ def make_plan(sc: Scenario) -> Plan:
         center_bearing_deg=_bearing_deg(gamma), min_turn_radius_m=r_min if r_min is not None else R,
         gap_s=pc.gap_s, handoff_margin_s=pl.handoff_margin_s, min_separation_m=pc.min_separation_m,
         radius_error_min_m=margin.delta_min_m, radius_error_max_m=margin.delta_max_m,
+        radius_error_margin_min_m=margin_s.delta_min_m, radius_error_margin_max_m=margin_s.delta_max_m,
         fleet=fs, wind=wind_report)
 
 

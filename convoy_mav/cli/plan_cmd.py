@@ -58,7 +58,10 @@ def format_plan(plan) -> str:
     ]
     if plan.radius_error_min_m is not None:
         lines.append(f"radius     still continuous if the flown radius is R {plan.radius_error_min_m:+.1f} "
-                     f"to {plan.radius_error_max_m:+.1f} m (same centre)")
+                     f"to {plan.radius_error_max_m:+.1f} m (same centre)"
+                     + (f"; keeping {plan.handoff_margin_s:g} s of slack: {plan.radius_error_margin_min_m:+.1f} "
+                        f"to {plan.radius_error_margin_max_m:+.1f} m"
+                        if plan.handoff_margin_s and plan.radius_error_margin_min_m is not None else ""))
     else:
         lines.append("radius     not continuous even at the commanded radius")
     if plan.n_aircraft > 1:

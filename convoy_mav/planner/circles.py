@@ -210,17 +210,19 @@ def _slack_at(circles: ProtectionCircles, radius_m: float, airspeed_mps: float,
 
 
 def radius_margin(circles: ProtectionCircles, *, airspeed_mps: float, wind_e_mps: float = 0.0,
-                  wind_n_mps: float = 0.0, tol_m: float = 0.01) -> RadiusMargin:
+                  wind_n_mps: float = 0.0, tol_m: float = 0.01, min_slack_s: float = 0.0) -> RadiusMargin:
     """Flown-radius error range (m) over which the k UAVs still cover continuously.
 
     Real autopilots fly a concentric circle of a different radius (ArduPlane SITL flew 150 m
-    commanded as 158-167 m). In still air the condition is purely angular: the inside half-angle
+    commanded as 158-167 m). The UAVs are assumed to keep their spacing in angle (phase keeping),
+    so in still air the condition is purely angular: the inside half-angle
     beta(R + delta) = acos(((R+delta)^2 + d^2 - r^2) / (2 (R+delta) d)) must stay >= pi/k.
+    With min_slack_s > 0 the range is where each handoff still has that much timing slack.
     """
     R, r, d = circles.R_m, circles.r_m, circles.center_dist_m
 
     def f(delta: float) -> float:
-        return _slack_at(circles, R + delta, airspeed_mps, wind_e_mps, wind_n_mps)
+        return _slack_at(circles, R + delta, airspeed_mps, wind_e_mps, wind_n_mps) - min_slack_s
 
     if r >= R:   # a circle centred on the convoy: covered while wholly inside the disk
         return RadiusMargin(-R, r - R)

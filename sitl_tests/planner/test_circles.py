@@ -143,3 +143,16 @@ def test_invalid_arguments():
         protection_circles(r, R, 3, direction="left")
     with pytest.raises(ValueError, match="at least one"):
         protection_circles(r, R, 0)
+
+
+def test_radius_margin_keeping_a_handoff_slack():
+    k, keep = 7, 1.0
+    pc = protection_circles(r, R, k, airspeed_mps=V)
+    plain = radius_margin(pc, airspeed_mps=V, tol_m=1e-4)
+    m = radius_margin(pc, airspeed_mps=V, tol_m=1e-4, min_slack_s=keep)
+    assert 0 < m.delta_max_m < plain.delta_max_m
+    assert plain.delta_min_m <= m.delta_min_m < 0       # both may stop at the -R/2 search limit
+    Rf = R + m.delta_max_m
+    # still air, spacing kept in angle: slack = R' (2 beta' - 2 pi / k) / V
+    slack = Rf * (2 * chord_half_angle(Rf, D, r) - 2 * math.pi / k) / V
+    assert slack == pytest.approx(keep, abs=1e-3)
