@@ -21,7 +21,20 @@ PX4 (fixed-wing)
   tuning (NPFG_PERIOD, NPFG_DAMPING); PX4's NPFG itself is not reproduced.
 
 Physics (kinematics.py) runs at 50 Hz, guidance and mission logic at 10 Hz (ArduPlane's navigate
-rate). Time only advances in ``step``; the same inputs and seed give the same flight.
+rate). Time only advances in ``step``; the same inputs and seed give the same flight, whatever
+the step size.
+
+Calibration (sitl_tests/sim_air/test_loiter_calibration.py): flying the missions of the four
+ArduPlane SITL logs in shared/data/arduplane, the fake flies 158.1 / 207.0 / 306.3 m for
+-150 / +200 / -300 m commanded (logs: 158.1 / 206.9 / 306.1) and 206.9 (204.7-210.2) in 6 m/s
+wind (log: 207.0 (204.3-209.8)), with the same bank angle around the circle. Two physical
+effects make the circle wider than commanded, both from the real code or the real logs:
+loiter_radius() scales by EAS2TAS^2 at the altitude the barometer believes (x1.0097 at 100 m when
+armed before the GPS gave a field elevation, as in those logs; x1.068 at 684 m otherwise, which
+reproduces the README's other flights 150 -> 167, 200 -> 218, 182 -> 199.6), and the L1 circle
+law settles outside that radius because SITL's plane turns with ~0.75 g tan(bank)
+(SIM_TURN_EFF): k (Kx e + V^2/r) = V^2/r gives the offset e. NAVL1_PERIOD defaults to 15 s,
+SITL's plane.parm value (firmware default 17).
 """
 
 from __future__ import annotations
@@ -591,7 +604,9 @@ class Aircraft:
 
     # ------------------------------------------------------------------ time
     def step(self, dt_s: float) -> list[Event]:
-        """Advance simulated time by dt_s; returns what happened, in order."""
+        """Advance simulated time by dt_s; returns what happened, in order (including the events
+        of commands given since the previous step). Time below one 20 ms physics tick is
+        carried over to the next call."""
         if dt_s < 0.0:
             raise ValueError(f"dt_s: got {dt_s}, expected >= 0")
         total = self._carry_s + dt_s
