@@ -106,7 +106,7 @@ class Fleet:
                  signing_key: bytes | str | None = None, state_dir: str | Path | None = None,
                  shared_port: bool = False, airborne: bool = False, start_alt_m: float = 100.0,
                  airspeed_mps: float = 22.0, max_bank_deg: float = 45.0, lockstep: bool = False,
-                 seed: int = 0, physics_dt_s: float = 0.05, telemetry: bool = True,
+                 seed: int = 0, physics_dt_s: float = 0.1, telemetry: bool = True,
                  params: dict[str, float] | None = None, home_spacing_m: float = 0.0):
         if not isinstance(count, int) or not 1 <= count <= 250:
             raise SimError(f"count: {count!r}; expected 1..250 vehicles")

@@ -94,6 +94,7 @@ class Personality:
     cancel_ack_on_timeout: bool        # ACK OPERATION_CANCELLED when giving up (ArduPilot)
     float_frames_on_download: bool     # frame 6 comes back as 3, 5 as 0 (ArduPilot)
     max_items_default: int             # capacity (ArduPilot: storage, PX4: dataman)
+    # wire-side parameters only; the flight model (aircraft.py) owns the flight parameters
     default_params: dict[str, float] = field(default_factory=dict)
 
     # -- modes -----------------------------------------------------------------------------
@@ -181,9 +182,7 @@ ARDUPILOT = Personality(
     cancel_ack_on_timeout=True,
     float_frames_on_download=True,
     max_items_default=724,             # SITL: (storage - 4) / 15 bytes per command
-    default_params={"WP_LOITER_RAD": 60.0, "ROLL_LIMIT_DEG": 45.0, "AIRSPEED_CRUISE": 22.0,
-                    "AIRSPEED_MIN": 10.0, "AIRSPEED_MAX": 30.0, "NAVL1_PERIOD": 17.0,
-                    "NAVL1_DAMPING": 0.75, "MIS_TOTAL": 724.0},
+    default_params={"MIS_TOTAL": 724.0},
 )
 
 PX4 = Personality(
@@ -200,8 +199,7 @@ PX4 = Personality(
     cancel_ack_on_timeout=False,
     float_frames_on_download=False,
     max_items_default=2000,            # dataman DM_KEY_WAYPOINTS_OFFBOARD_x capacity
-    default_params={"NAV_LOITER_RAD": 80.0, "FW_R_LIM": 50.0, "FW_AIRSPD_TRIM": 22.0,
-                    "FW_AIRSPD_MIN": 10.0, "FW_AIRSPD_MAX": 30.0},
+    default_params={},
 )
 
 PERSONALITIES = {"ardupilot": ARDUPILOT, "px4": PX4}

@@ -95,7 +95,7 @@ class VehicleConfig:
     signing_key: bytes | None = None
     state_path: Path | None = None
     capacity: int | None = None          # mission items; default from the personality
-    physics_dt_s: float = 0.05           # simulated seconds per Aircraft.step
+    physics_dt_s: float = 0.1            # simulated seconds per Aircraft.step (it sub-steps at 50 Hz)
     reboot_s: float = 1.5                # wall seconds a reboot keeps the vehicle silent
     intervals_s: dict[str, float] = field(default_factory=lambda: dict(DEFAULT_INTERVALS_S))
     params: dict[str, float] = field(default_factory=dict)
@@ -162,14 +162,12 @@ class Vehicle:
     def _boot(self, now_s: float) -> None:
         cfg = self.config
         state = self._load_state()
-        params = dict(self.personality.default_params)
-        params.update(cfg.params)
+        params = dict(cfg.params)             # the flight model adds its own defaults
         store = None
         if state:
             params.update({k: float(v) for k, v in state.get("params", {}).items()})
             store = {int(t): [WireItem.from_json(i) for i in items]
                      for t, items in state.get("missions", {}).items()}
-        self.params: dict[str, float] = params
         mod = _aircraft_module()
         self._SimItem = mod.SimItem
         self.aircraft = mod.Aircraft(
@@ -179,14 +177,20 @@ class Vehicle:
             wind_speed_mps=cfg.wind_speed_mps, wind_from_deg=cfg.wind_from_deg,
             gust_mps=cfg.gust_mps, params=params, seed=cfg.seed,
             start_airborne=cfg.airborne, start_alt_m=cfg.start_alt_m)
+        # one parameter table, shared with the flight model so PARAM_SET takes effect at once
+        self.params: dict[str, float] = self.aircraft.params
+        for name, value in self.personality.default_params.items():
+            self.params.setdefault(name, value)
         capacity = cfg.capacity or int(params.get("MIS_TOTAL", self.personality.max_items_default))
         self.protocol = MissionServer(self.personality, capacity=capacity, home=self.home_item,
                                       on_change=self._mission_changed,
-                                      current_seq=lambda: self.aircraft.current_seq,
+                                      current_seq=self._current_for_download,
                                       can_clear=lambda: self.aircraft.mode != "AUTO"
                                       or self.personality.name != "ardupilot",
                                       store=store)
         self._push_mission()
+        if state is None and cfg.state_path is not None:
+            self._save_state()                      # a bad --state-dir fails now, not mid-flight
         self.boot_wall_s = now_s
         self.boot_sim_s = self.aircraft.time_s
         self._intervals = dict(cfg.intervals_s)
@@ -195,6 +199,10 @@ class Vehicle:
         self._last_current = self.aircraft.current_seq
         self._boot_messages = [statustext(6, "ArduPlane V4.6.0 (fake convoy-mav)" if self.personality.name == "ardupilot"
                                           else "PX4 v1.15.0 (fake convoy-mav)")]
+
+    def _current_for_download(self) -> int:
+        seq = self.aircraft.current_seq
+        return -1 if self.personality.home_slot and seq < 1 else seq
 
     def reboot(self, now_s: float) -> None:
         """Go silent for `reboot_s` wall seconds, then boot again from the persisted state."""
@@ -221,7 +229,11 @@ class Vehicle:
         if self.config.state_path is None:
             self._state_memory = json.loads(json.dumps(state))
         else:
-            atomic_write_text(self.config.state_path, json.dumps(state, indent=1, allow_nan=False))
+            try:
+                atomic_write_text(self.config.state_path, json.dumps(state, indent=1, allow_nan=False))
+            except OSError as exc:
+                raise SimError(f"state file {self.config.state_path}: cannot write ({exc.strerror}); "
+                               "expected a writable --state-dir") from None
 
     def _mission_changed(self, mission_type: int) -> None:
         if mission_type == MISSION:
@@ -326,7 +338,7 @@ class Vehicle:
             return [self._mission_current()]
         if ev.kind == "text":
             return [statustext(ev.severity, ev.text)]
-        if ev.kind == "mode":
+        if ev.kind in ("mode", "armed", "disarmed", "landed"):
             return [self._heartbeat()]
         return []
 
@@ -519,24 +531,24 @@ class Vehicle:
             ok = out and out[0].get_type() == "MISSION_CURRENT"
             return [self._ack(command, R.MAV_RESULT_ACCEPTED if ok else R.MAV_RESULT_DENIED, src)] + out
         if command == R.MAV_CMD_DO_CHANGE_SPEED:
-            ok = a.change_speed(int(p[0]), float(p[1]))
+            ok = a.change_speed(int(p[0]), float(p[1]), float(p[2]) if math.isfinite(p[2]) else -1.0)
             return [self._ack(command, R.MAV_RESULT_ACCEPTED if ok else R.MAV_RESULT_FAILED, src)]
         if command == R.MAV_CMD_DO_REPOSITION:
             if not is_int and self.personality.name == "ardupilot":
                 return [self._ack(command, R.MAV_RESULT_UNSUPPORTED, src)]   # Plane: COMMAND_INT only
             if is_int:
                 lat, lon = p[4] / 1e7, p[5] / 1e7
-                alt = p[6]
-                if frame in (R.MAV_FRAME_GLOBAL_RELATIVE_ALT, R.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT):
-                    alt += self.config.home_alt_amsl_m
-                elif frame not in (R.MAV_FRAME_GLOBAL, R.MAV_FRAME_GLOBAL_INT):
+                alt = p[6]                                    # -> metres above home
+                if frame in (R.MAV_FRAME_GLOBAL, R.MAV_FRAME_GLOBAL_INT):
+                    alt -= self.config.home_alt_amsl_m
+                elif frame not in (R.MAV_FRAME_GLOBAL_RELATIVE_ALT, R.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT):
                     return [self._ack(command, R.MAV_RESULT_DENIED, src)]
-            else:
-                lat, lon, alt = p[4], p[5], p[6]
+            else:                                             # PX4 COMMAND_LONG: degrees, AMSL
+                lat, lon, alt = p[4], p[5], p[6] - self.config.home_alt_amsl_m
             if not (math.isfinite(lat) and math.isfinite(lon) and -90 <= lat <= 90 and -180 <= lon <= 180):
                 return [self._ack(command, R.MAV_RESULT_DENIED, src)]
             if not math.isfinite(alt):
-                alt = a.alt_amsl_m
+                alt = a.relative_alt_m
             if self.personality.name == "ardupilot" and a.mode != "GUIDED" \
                     and not int(p[1]) & R.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE:
                 return [self._ack(command, R.MAV_RESULT_DENIED, src)]
