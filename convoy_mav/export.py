@@ -91,6 +91,7 @@ def plan_document(plan, fleet: Fleet, missions: dict[str, list[MissionItem]], se
         ac["autopilot"] = ap.autopilot
         ac["files"] = files[ap.name]
         ac["items"] = len(missions[ap.name])
+        ac["takeoff_heading_deg"] = round(f.takeoff_heading_deg, 2)
         ac["transit_alt_m"] = f.transit_alt_m
         ac["transit_layer"] = fleet.transit_layers[ap.index] if ap.index < len(fleet.transit_layers) else 0
         ac["commanded_radius_m"] = f.circle_radius_m

@@ -154,11 +154,11 @@ def build_fleet(plan, opts: tl.Options | None = None) -> Fleet:
     # a time, and separation is judged once each is this far out.
     clear = opts.launch_clear_m if opts.launch_clear_m is not None else \
         2.0 * (opts.min_separation_m + max(ap.radius_m for ap in plan.aircraft))
-    warnings: list[str] = []
     # the earliest cycle in which every aircraft can reach its join point
     flights = None
-    for m in range(0, 200):
-        t_join, t_entry = _join_time(plan, m, opts.join_lead_frac)
+    m0 = 0
+    for m0 in range(0, 200):
+        t_join, t_entry = _join_time(plan, m0, opts.join_lead_frac)
         if t_join <= 0:
             continue
         try:
@@ -169,21 +169,34 @@ def build_fleet(plan, opts: tl.Options | None = None) -> Fleet:
                 raise
     if flights is None:
         raise MissionError("no join time within 200 laps reaches every circle; check the launch position")
-    # transit layers: greedy, in aircraft order, lowest layer clearing every earlier aircraft
-    layers = [0] * len(flights)
-    t_end = max(f.t_join_s for f in flights) + 5.0
-    for i in range(1, len(flights)):
-        for layer in range(0, opts.max_layers + 1):
-            alt = plan.aircraft[i].altitude_m + layer * step
-            cand = flights[i] if layer == 0 else _flight(plan, plan.aircraft[i], opts, t_join, alt)
-            sep = tl.min_separation([*flights[:i], cand], wind, t_end_s=t_end, launch_clear_m=clear,
-                                    pairs_with=len(flights[:i]), before_join_only=True)
-            if sep is None or sep.min_m >= opts.min_separation_m:
-                flights[i], layers[i] = cand, layer
-                break
-        else:
-            warnings.append(f"{plan.aircraft[i].name}: no transit layer up to {opts.max_layers} clears "
-                            f"min_separation_m {opts.min_separation_m:g} m")
+    # transit layers: greedy, in aircraft order, the lowest layer clearing every earlier aircraft.
+    # A higher layer needs a longer climb; if it cannot make this join time, try a lap later.
+    for m in range(m0, m0 + 4):
+        t_join, t_entry = _join_time(plan, m, opts.join_lead_frac)
+        if m > m0:
+            flights = [_flight(plan, ap, opts, t_join, ap.altitude_m) for ap in plan.aircraft]
+        warnings: list[str] = []
+        layers = [0] * len(flights)
+        t_end = max(f.t_join_s for f in flights) + 5.0
+        for i in range(1, len(flights)):
+            for layer in range(0, opts.max_layers + 1):
+                alt = plan.aircraft[i].altitude_m + layer * step
+                try:
+                    cand = flights[i] if layer == 0 else _flight(plan, plan.aircraft[i], opts, t_join, alt)
+                except MissionError as exc:
+                    if "cannot reach" not in str(exc):
+                        raise
+                    continue
+                sep = tl.min_separation([*flights[:i], cand], wind, t_end_s=t_end, launch_clear_m=clear,
+                                        pairs_with=i, before_join_only=True)
+                if sep is None or sep.min_m >= opts.min_separation_m:
+                    flights[i], layers[i] = cand, layer
+                    break
+            else:
+                warnings.append(f"{plan.aircraft[i].name}: no transit layer up to {opts.max_layers} "
+                                f"clears min_separation_m {opts.min_separation_m:g} m")
+        if not warnings:
+            break
     sep = tl.min_separation(flights, wind, t_end_s=max(f.t_join_s for f in flights) + plan.lap_s,
                             launch_clear_m=clear)
     if sep is not None and sep.min_m < opts.min_separation_m:

@@ -41,11 +41,13 @@ from convoy_mav.planner.wind import TWO_PI, CircleTrack, groundspeed_mps
 # ArduPlane's exit window (verify_loiter_heading): course within 10 deg of the bearing to the
 # next waypoint. Leaving that much before E shortens the path by about R_s*(a - sin a) + ...
 EXIT_WINDOW_RAD = math.radians(10.0)
-# Keep the staging arc A->E away from 0 and 2*pi, so that where the autopilot starts counting
-# cannot move the exit by a lap. ArduPlane counts turns by heading change (loiter.sum_cd), which
-# starts where the turn starts, i.e. at A within a few degrees; PX4's timer expires half a lap
-# before E, so it needs no margin at all.
-ARC_MARGIN_RAD = math.radians(15.0)
+# Where on the staging circle the exit E may lie, as the arc flown from the arrival A. ArduPlane
+# counts LOITER_TURNS turns only once it is established on the circle (reached_loiter_target),
+# which after a tangential arrival takes a few seconds: E must come well after that (ARC_MIN).
+# Near a full lap, E must not come just before the count ends (ARC_MAX). PX4's timer expires half
+# a staging lap before E, so it needs no margin, but one geometry serves both dialects.
+ARC_MIN_RAD = math.radians(100.0)
+ARC_MAX_RAD = math.radians(345.0)
 
 
 @dataclass(frozen=True)
@@ -112,6 +114,14 @@ class Flight:
     exit_error_bound_s: float       # ArduPlane's +-10 deg exit window effect on t_join
     events: tuple[Event, ...] = field(default=())
 
+    @property
+    def takeoff_heading_deg(self) -> float:
+        """Compass heading of the planned takeoff run (launch -> takeoff point -> A). ArduPlane
+        climbs out on the heading it is launched on, so line the aircraft up with this; PX4 takes
+        off toward the NAV_TAKEOFF position, which lies on it."""
+        th = math.atan2(self.arrive[1] - self.launch[1], self.arrive[0] - self.launch[0])
+        return (90.0 - math.degrees(th)) % 360.0
+
     def position(self, t_s: np.ndarray, wind: tuple[float, float]) -> np.ndarray:
         """Predicted (e, n, alt) at times t_s (array), following this flight's own geometry."""
         return _positions(self, np.asarray(t_s, dtype=float), wind)
@@ -146,9 +156,9 @@ def tangent_point(p: tuple[float, float], c: tuple[float, float], radius_m: floa
         return None
     beta = math.atan2(dy, dx)
     a = math.acos(radius_m / d)
-    # CCW flight round the centre has the centre on its left: the tangent point is at beta - a
-    # (seen from the centre) for CCW and beta + a for CW.
-    phi = beta - a if direction > 0 else beta + a
+    # Seen from the centre, the tangent point is at beta +- a. At beta + a the line from p arrives
+    # moving counter-clockwise round the centre (centre on the left), at beta - a clockwise.
+    phi = beta + a if direction > 0 else beta - a
     return c[0] + radius_m * math.cos(phi), c[1] + radius_m * math.sin(phi)
 
 
@@ -245,21 +255,23 @@ def plan_flight(*, index: int, name: str, launch: tuple[float, float], circle_ce
         if A is None:
             return None
         u = _unit(A[0] - launch[0], A[1] - launch[1])
-        t_la = line_time_s(launch, A, V, wind)
         d_la = math.hypot(A[0] - launch[0], A[1] - launch[1])
-        # takeoff climbs along L->A; its horizontal length at the climb-reduced airspeed
-        d_to = min(d_la, V * to_t) if opts.takeoff else 0.0
+        vz = min(opts.climb_rate_mps, 0.9 * V)
+        v_h = math.sqrt(V * V - vz * vz)
+        # takeoff climbs along L->A for to_t seconds; the climb to the layer must also fit on the
+        # line before A (ArduPlane spreads it over TK->A, PX4 climbs at its rate): else refuse it
+        d_to = v_h * to_t
+        if d_la < d_to + v_h * climb_t:
+            return None
         TK = (launch[0] + d_to * u[0], launch[1] + d_to * u[1])
-        t_to = line_time_s(launch, TK, V, wind, min(opts.climb_rate_mps, 0.9 * V)) if opts.takeoff else 0.0
+        t_to = line_time_s(launch, TK, V, wind, vz) if opts.takeoff else 0.0
         t_tkA = line_time_s(TK, A, V, wind)
-        # the climb to the layer happens on TK->A: it must fit (else the climb is cut short)
         t_arr = t_to + t_tkA
         alpha = sweep_rad(C, A, E, direction)
         ctr = CircleTrack(C[0], C[1], R_s, direction, V, *wind)
         phi_a = math.atan2(A[1] - C[1], A[0] - C[0])
         t_arc = ctr.time_s(phi_a, alpha)
         t_leg = line_time_s(E, J, V, wind)
-        _ = t_la
         return dict(E=E, C=C, A=A, TK=TK, t_to=t_to, t_arr=t_arr, alpha=alpha, t_arc=t_arc,
                     t_leg=t_leg, d_tkA=math.hypot(A[0] - TK[0], A[1] - TK[1]))
 
@@ -267,7 +279,7 @@ def plan_flight(*, index: int, name: str, launch: tuple[float, float], circle_ce
     leg_span = V * lap_s * 2.5 + 4 * R_s
     grid = np.linspace(leg_min, leg_min + leg_span, 200)
     vals = [layout(float(leg)) for leg in grid]
-    ok = np.array([g is not None and ARC_MARGIN_RAD <= g["alpha"] <= TWO_PI - ARC_MARGIN_RAD for g in vals])
+    ok = np.array([g is not None and ARC_MIN_RAD <= g["alpha"] <= ARC_MAX_RAD for g in vals])
     base = np.array([g["t_arr"] + g["t_arc"] + g["t_leg"] if g is not None else np.inf for g in vals])
     pair_ok = ok[1:] & ok[:-1]
 
