@@ -12,6 +12,12 @@ from collections.abc import Callable
 from pathlib import Path
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 def atomic_write_text(path: str | os.PathLike, text: str) -> None:
     """Write `text` to `path` via a temp file in the same directory and os.replace."""
     atomic_write_bytes(path, text.encode("utf-8"))
@@ -26,6 +32,8 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
             fh.write(data)
             fh.flush()
             os.fsync(fh.fileno())
+        # mkstemp creates 0600; give the file the mode a plain open() would have
+        os.chmod(tmp, 0o666 & ~_umask())
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
@@ -43,6 +51,7 @@ def atomic_replace_dir(dest: str | os.PathLike, build: Callable[[Path], None]) -
     parent = dest.resolve().parent
     parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{dest.name}.new.", dir=parent))
+    os.chmod(tmp, 0o777 & ~_umask())      # mkdtemp creates 0700
     try:
         build(tmp)
     except BaseException:
