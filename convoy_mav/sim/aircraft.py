@@ -91,7 +91,7 @@ ARDUPILOT_DEFAULTS: dict[str, float] = {
     "TECS_SINK_MAX": 5.0,
     "RTL_ALTITUDE": 100.0,        # m above home
     "BARO_FIELD_ELV": 0.0,        # field elevation the barometer assumes until it learns one
-    "SIM_ORIGIN_S": 20.0,         # s after boot at which GPS gives the field elevation (if disarmed)
+    "SIM_ORIGIN_S": 20.0,         # s after boot when GPS gives the field elevation (if disarmed)
     "SIM_TURN_EFF": 0.748,        # airframe turn efficiency, calibrated on SITL logs
     "SIM_AIR_TEMP_C": 30.0,       # simulated air temperature (SITL's)
 }
@@ -620,9 +620,9 @@ class Aircraft:
                 self._nav_tick()
             we = self._wind_e + self._gusts.east_mps
             wn = self._wind_n + self._gusts.north_mps
-            advance(s, self._limits, TICK_S, bank_cmd_rad=self._bank_cmd, climb_cmd_mps=self._climb_cmd,
-                    eas_cmd_mps=self._eas_cmd(), eas2tas=self._k_tas, wind_east_mps=we,
-                    wind_north_mps=wn)
+            advance(s, self._limits, TICK_S, bank_cmd_rad=self._bank_cmd,
+                    climb_cmd_mps=self._climb_cmd, eas_cmd_mps=self._eas_cmd(),
+                    eas2tas=self._k_tas, wind_east_mps=we, wind_north_mps=wn)
             self._ticks += 1
         ev, self._events = self._events, []
         return ev
@@ -738,7 +738,7 @@ class Aircraft:
                 seq += 1
                 continue
             if self._begin_nav(seq, it):
-                if self._ap:                            # ArduPlane runs the DO items that follow now
+                if self._ap:                            # ArduPlane runs the next DO items now
                     k = seq + 1
                     while k < len(self._mission) and self._mission[k].command >= NAV_CMD_LIMIT \
                             and self._mission[k].command != CMD_DO_JUMP:

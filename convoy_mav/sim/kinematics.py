@@ -41,7 +41,7 @@ def isa_density_kgm3(alt_amsl_m: float) -> float:
 
 
 def eas2tas_isa(alt_amsl_m: float) -> float:
-    """EAS -> TAS factor of the standard atmosphere: what an autopilot computes from its altitude."""
+    """EAS -> TAS factor of the standard atmosphere (what an autopilot computes from altitude)."""
     return math.sqrt(RHO0_KGM3 / isa_density_kgm3(alt_amsl_m))
 
 
@@ -59,7 +59,7 @@ def eas2tas_air(alt_amsl_m: float, air_temp_c: float) -> float:
 class AirframeLimits:
     """Physical limits of the airframe (not autopilot tuning)."""
 
-    max_bank_deg: float = 65.0          # structural/aerodynamic bank limit (the autopilot's is lower)
+    max_bank_deg: float = 65.0          # airframe bank limit (the autopilot's is lower)
     max_roll_rate_dps: float = 90.0     # bank-rate limit
     roll_tau_s: float = 0.5             # closed-loop roll time constant (ArduPlane RLL2SRV_TCONST)
     climb_max_mps: float = 10.0         # at full throttle (ArduPlane SITL's take-off climb)

@@ -37,8 +37,8 @@ def test_coordinated_turn_radius(bank_deg, radius_m):
 
 def test_turn_efficiency_widens_the_circle():
     _s, pts = _hold_bank(30.0, lim=AirframeLimits(turn_efficiency=0.75))
-    assert fit_circle(pts[:, 0], pts[:, 1]).radius_m == pytest.approx(20.0 ** 2 / (0.75 * G_MPS2 * math.tan(math.radians(30))),
-                                     abs=0.2)
+    want = 20.0 ** 2 / (0.75 * G_MPS2 * math.tan(math.radians(30)))
+    assert fit_circle(pts[:, 0], pts[:, 1]).radius_m == pytest.approx(want, abs=0.2)
 
 
 def test_positive_bank_turns_clockwise():
