@@ -145,8 +145,8 @@ def _switch_candidates(x, y, theta, turn1, r, R):
     The switching point S lies on the first turning circle C1, the second circle C2 is tangent to
     C1 at S, so C2 = C1 + 2(S - C1). Lemma 3.2 puts S, the origin and the exit E on one line; the
     power of the origin with respect to C2 then gives OS * OE = |C2|^2 - R^2 with |OE| = r, and
-    with |C2|^2 = 2|S|^2 + R^2 - |C1|^2 this is the quadratic 2w^2 -+ r*w + R^2 - |C1|^2 = 0 in
-    w = |S|. Each root gives up to two points S on C1; the ones reached before the first arc exits
+    since |C2|^2 - R^2 = 2|S|^2 + R^2 - |C1|^2 (expand both about C1) this is the quadratic
+    2w^2 -+ r*w + R^2 - |C1|^2 = 0 in w = |S| (sign: S on E's side of O or opposite). Each root gives up to two points S on C1; the ones reached before the first arc exits
     and whose second arc exits on the line O-S are the candidates.
     """
     c1x, c1y = turn_center(x, y, theta, turn1, R)
