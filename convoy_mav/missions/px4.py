@@ -17,6 +17,8 @@ feasibility checks; see ../shared/reference/mavlink-facts.md):
 
 from __future__ import annotations
 
+import math
+
 from convoy_mav.errors import MissionError
 from convoy_mav.missions import commands as C
 from convoy_mav.missions.items import FRAME_GLOBAL_RELATIVE_ALT_INT, FRAME_MISSION, MissionItem
@@ -37,8 +39,8 @@ def has_position(command: int) -> bool:
 
 
 def commanded_radius_m(radius_m: float) -> float:
-    """PX4 stores the radius as a float: quantised to 1 cm only so files carry it exactly."""
-    return C.q(radius_m)
+    """PX4 stores the radius as a float: rounded up to 1 cm only so files carry it exactly."""
+    return math.ceil(radius_m * 100.0 - 1e-6) / 100.0
 
 
 def check_item(it: MissionItem, where: str) -> None:

@@ -1,0 +1,173 @@
+"""Mission geometry and timing: circle centres, radius signs, tangential joins, entry spacing in both
+timing forms, and the missions flown by the project's simulated ArduPlane / PX4 (convoy_mav.sim,
+L1 guidance, each autopilot's loiter-exit rules) against the planned timeline."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from convoy_mav.geo import distance_m, geodetic2enu
+from convoy_mav.missions import commands as C
+from convoy_mav.missions import timeline as tl
+
+from mission_fixtures import built
+
+SCEN = ["default", "px4", "windy"]
+
+
+@pytest.mark.parametrize("name", SCEN)
+def test_loiter_centres_and_radius_sign(name):
+    plan, fleet, missions, seqs = built(name)
+    R, r = plan.turn_radius_m, plan.sensor_radius_m
+    want = math.sqrt(R * R - r * r)                  # centre distance, section IV
+    for ap in plan.aircraft:
+        it = missions[ap.name][seqs[ap.name]["circle"]]
+        assert it.command == C.NAV_LOITER_UNLIM
+        d = distance_m(it.x / 1e7, it.y / 1e7, plan.convoy_lat_deg, plan.convoy_lon_deg)
+        assert abs(d - want) <= 0.5, (ap.name, d, want)
+        assert (it.param3 > 0) == (ap.direction == "cw")          # + clockwise, - counter-clockwise
+        assert R <= abs(it.param3) <= R + 1.0                      # ArduPlane: whole metres, rounded up
+        stg = missions[ap.name][seqs[ap.name]["staging"]]
+        assert (stg.param3 > 0) == (ap.direction == "cw")
+
+
+@pytest.mark.parametrize("name", SCEN)
+@pytest.mark.parametrize("timing", ["mission", "release"])
+def test_entry_spacing_is_lap_over_n(name, timing):
+    plan, fleet, missions, seqs = built(name, timing)
+    firsts = [min(t for t in f.entry_times_s if t >= fleet.t_join_s) for f in fleet.flights]
+    gaps = np.diff(firsts)
+    assert np.all(np.abs(gaps - plan.lap_s / len(plan.aircraft)) <= 0.5), (gaps, plan.lap_s)
+    # and they are the plan's slots: entry_offset_s + whole laps
+    for ap, t in zip(plan.aircraft, firsts):
+        laps = (t - ap.entry_offset_s) / plan.lap_s
+        assert abs(laps - round(laps)) * plan.lap_s <= 0.5
+
+
+@pytest.mark.parametrize("name", SCEN)
+def test_join_is_tangential_and_on_the_slot(name):
+    plan, fleet, missions, seqs = built(name)
+    for ap, f in zip(plan.aircraft, fleet.flights):
+        # J lies on the circle, the leg E->J is along the circle's direction of flight at J
+        cj = (f.join[0] - f.circle_center[0], f.join[1] - f.circle_center[1])
+        assert math.hypot(*cj) == pytest.approx(f.circle_radius_m, abs=1e-6)
+        leg = (f.join[0] - f.exit[0], f.join[1] - f.exit[1])
+        cross = cj[0] * leg[1] - cj[1] * leg[0]                    # > 0: CCW motion at J
+        assert abs(cj[0] * leg[0] + cj[1] * leg[1]) <= 1e-6 * f.leg_m * f.circle_radius_m
+        assert (cross > 0) == (f.direction > 0)
+        # the leg leaves the staging circle tangentially at E, the arrival line touches it at A
+        ce = (f.exit[0] - f.staging_center[0], f.exit[1] - f.staging_center[1])
+        assert abs(ce[0] * leg[0] + ce[1] * leg[1]) <= 1e-6 * f.leg_m * f.staging_radius_m
+        ca = (f.arrive[0] - f.staging_center[0], f.arrive[1] - f.staging_center[1])
+        la = (f.arrive[0] - f.launch[0], f.arrive[1] - f.launch[1])
+        assert abs(ca[0] * la[0] + ca[1] * la[1]) <= 1e-6 * math.hypot(*la) * f.staging_radius_m
+        assert (ca[0] * la[1] - ca[1] * la[0] > 0) == (f.direction > 0)
+        # at t_join the slot (phase carried by the wind-aware circle timing) is at J
+        tr = tl.circle_track(f.circle_center, f.circle_radius_m, f.direction, f.airspeed_mps,
+                             (fleet.options.wind_e_mps, fleet.options.wind_n_mps))
+        pe, pn = tr.position_after(ap.phase_rad, f.t_join_s)
+        assert math.hypot(pe - f.join[0], pn - f.join[1]) <= 0.5
+        # the staging exit comes at a safe arc after arrival, and the hold numbers agree with it
+        alpha = tl.sweep_rad(f.staging_center, f.arrive, f.exit, f.direction)
+        assert tl.ARC_MIN_RAD - 1e-9 <= alpha <= tl.ARC_MAX_RAD + 1e-9
+        st = tl.circle_track(f.staging_center, f.staging_radius_m, f.direction, f.airspeed_mps,
+                             (fleet.options.wind_e_mps, fleet.options.wind_n_mps))
+        phi_a = math.atan2(ca[1], ca[0])
+        assert f.t_exit_s - f.t_arrive_s == pytest.approx(st.time_s(phi_a, alpha) + f.hold_turns * st.lap_s, abs=1e-6)
+        assert f.hold_time_s == pytest.approx(max(0.0, f.t_exit_s - f.t_arrive_s - 0.5 * st.lap_s), abs=0.051)
+        # legs long enough that PX4 enforces the exit heading (next waypoint beyond 1.2 R)
+        assert math.hypot(f.join[0] - f.staging_center[0], f.join[1] - f.staging_center[1]) > 1.2 * f.staging_radius_m
+
+
+def test_dialect_holds():
+    _p, fleet, missions, seqs = built("default")
+    for name, items in missions.items():
+        assert items[0].seq == 0 and items[0].frame == 0 and items[0].command == C.NAV_WAYPOINT   # home slot
+        h = items[seqs[name]["staging"]]
+        assert h.command == C.NAV_LOITER_TURNS and h.param4 == 1.0 and h.param1 == int(h.param1)
+        sp = items[seqs[name]["speed"]]
+        assert (sp.command, sp.frame, sp.param1, sp.param2) == (C.DO_CHANGE_SPEED, 2, 0.0, 22.0)
+    _p, fleet, missions, seqs = built("px4")
+    for name, items in missions.items():
+        assert items[0].command == C.NAV_TAKEOFF and items[0].current == 1        # no home slot
+        h = items[seqs[name]["staging"]]
+        assert h.command == C.NAV_LOITER_TIME and (h.param2, h.param4) == (1.0, 1.0)
+        assert all(it.frame == 2 for it in items if it.command >= 176)            # DO_* in frame 2
+    _p, fleet, missions, seqs = built("px4", "release")
+    for name, items in missions.items():
+        assert items[seqs[name]["staging"]].command == C.NAV_LOITER_UNLIM
+    assert all(it.command != C.NAV_DELAY for m in missions.values() for it in m)
+
+
+def test_transit_layers_keep_min_separation():
+    """Tracks that would come closer than min_separation_m get distinct transit layers."""
+    from dataclasses import replace
+
+    from convoy_mav.geo import enu2geodetic
+    from convoy_mav.missions import build as B
+
+    plan, fleet, _m, _ = built("default")
+    assert fleet.separation.min_m >= fleet.options.min_separation_m      # as planned: no conflict
+    # launch 1.5 km east of the convoy and ask for 100 m: one departure crosses another's track
+    lat, lon, _ = enu2geodetic(1500.0, 0.0, 0.0, plan.convoy_lat_deg, plan.convoy_lon_deg, plan.convoy_alt_amsl_m)
+    p2 = replace(plan, launch_lat_deg=lat, launch_lon_deg=lon)
+    opts = replace(fleet.options, min_separation_m=100.0, layer_step_m=40.0)
+    layered = B.build_fleet(p2, opts)
+    assert not layered.warnings
+    assert layered.separation.min_m >= 100.0, layered.separation
+    raised = [i for i, layer in enumerate(layered.transit_layers) if layer]
+    assert raised, "expected a transit layer for the crossing tracks"
+    for i in raised:
+        ap, f = p2.aircraft[i], layered.flights[i]
+        assert f.transit_alt_m == pytest.approx(ap.altitude_m + 40.0 * layered.transit_layers[i])
+        assert f.circle_alt_m == ap.altitude_m                            # the circle keeps its altitude
+        flat = list(layered.flights)
+        flat[i] = B._flight(p2, ap, opts, layered.t_join_s, ap.altitude_m)   # same flight, no layer
+        sep = tl.min_separation(flat, (0.0, 0.0), t_end_s=layered.t_join_s + 5,
+                                launch_clear_m=2 * (100.0 + plan.turn_radius_m), before_join_only=True)
+        assert sep.min_m < 100.0 and p2.aircraft[i].name in sep.pair
+
+
+def _fly(plan, ap, f, items, seqs, timing, t_end):
+    """Fly one mission in the simulated autopilot; entry times into the convoy disk while circling."""
+    from convoy_mav.sim.aircraft import Aircraft, SimItem
+
+    ac = Aircraft(personality=ap.autopilot, home_lat_deg=plan.launch_lat_deg, home_lon_deg=plan.launch_lon_deg,
+                  home_alt_amsl_m=0.0,          # sea level: no EAS2TAS growth of ArduPlane's radius (see report)
+                  airspeed_mps=ap.airspeed_mps, max_bank_deg=plan.scenario.aircraft.max_bank_deg or 45.0,
+                  wind_speed_mps=plan.scenario.wind.speed_mps, wind_from_deg=plan.scenario.wind.from_deg,
+                  start_heading_deg=f.takeoff_heading_deg)
+    ac.set_mission([SimItem(seq=i.seq, frame=i.frame, command=i.command, param1=i.param1, param2=i.param2,
+                            param3=i.param3, param4=i.param4, x=i.x, y=i.y, z=i.z) for i in items])
+    assert ac.arm(True) and ac.set_mode("AUTO")
+    released, inside, entries = False, False, []
+    while ac.time_s < t_end:
+        if timing == "release" and not released and ac.time_s >= f.t_exit_s:
+            ac.set_current(seqs["join"])                 # the ground's release (form b)
+            released = True
+        ac.step(0.2)
+        e, n, _ = geodetic2enu(ac.lat_deg, ac.lon_deg, 0.0, plan.convoy_lat_deg, plan.convoy_lon_deg, 0.0)
+        now_in = math.hypot(e, n) <= plan.sensor_radius_m
+        if now_in and not inside and ac.current_seq == seqs["circle"]:
+            entries.append(ac.time_s)
+        inside = now_in
+    return entries
+
+
+@pytest.mark.parametrize("name", SCEN)
+@pytest.mark.parametrize("timing", ["mission", "release"])
+def test_simulated_autopilots_fly_the_timeline(name, timing):
+    plan, fleet, missions, seqs = built(name, timing)
+    t_end = max(f.entry_times_s[0] for f in fleet.flights) + plan.lap_s + 5
+    firsts = []
+    for ap, f in zip(plan.aircraft, fleet.flights):
+        flown = [t for t in _fly(plan, ap, f, missions[ap.name], seqs[ap.name], timing, t_end) if t >= fleet.t_join_s]
+        planned = min(t for t in f.entry_times_s if t >= fleet.t_join_s)
+        assert flown, f"{ap.name} never entered the convoy disk from its circle"
+        assert abs(flown[0] - planned) <= 4.0, (ap.name, flown[0], planned)    # absolute: takeoff, capture
+        firsts.append(flown[0])
+    gaps = np.diff(firsts)
+    assert np.all(np.abs(gaps - plan.lap_s / len(plan.aircraft)) <= 2.0), gaps
