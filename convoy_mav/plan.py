@@ -190,6 +190,9 @@ def _sized(sc: Scenario, r: float, R: float, gamma: float, we: float, wn: float)
     except ValueError as exc:
         raise ScenarioError("plan.handoff_margin_s", str(exc)) from None
     n = fs.n
+    if pl.flown_radius_error_m is not None and pl.flown_radius_error_m[0] < -0.5 * R:
+        raise ScenarioError("plan.flown_radius_error_m", f"min {pl.flown_radius_error_m[0]:g} m is beyond "
+                            f"-R/2 = {-0.5 * R:.1f} m; expected a tracking error, not a different circle")
     if n > MAX_FLEET:
         raise PlanError(f"plan.handoff_margin_s = {pl.handoff_margin_s:g} s needs {n} aircraft (at most "
                         f"{MAX_FLEET}): no fleet of up to {MAX_FLEET} aircraft gives each handoff that "

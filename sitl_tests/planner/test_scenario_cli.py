@@ -137,6 +137,7 @@ BAD = [
     (dict(plan__center_bearing_deg=400.0), "plan.center_bearing_deg", "out of range"),
     (dict(plan__flown_radius_error_m=[5.0, 10.0]), "plan.flown_radius_error_m", "min_m <= 0 <= max_m"),
     (dict(plan__flown_radius_error_m=[0.0]), "plan.flown_radius_error_m", "two numbers"),
+    (dict(plan__flown_radius_error_m=[-90.0, 5.0]), "plan.flown_radius_error_m", "beyond -R/2"),
     (dict(name=3), "name", "expected a string"),
 ]
 
