@@ -51,11 +51,12 @@ def loiter_turns_radius_ok(radius_m: float) -> bool:
 
 def check_item(it: MissionItem, where: str) -> None:
     """MissionError for what ArduPlane would refuse or silently fly differently."""
+    if it.command == C.NAV_DELAY:
+        raise MissionError(f"{where}: NAV_DELAY is skipped by ArduPlane while armed; expected a "
+                           "staging loiter")
     if it.command not in COMMANDS:
         raise MissionError(f"{where}: command {it.command} is not flown by ArduPlane here; expected one of "
                            f"{sorted(COMMANDS)}")
-    if it.command == C.NAV_DELAY:
-        raise MissionError(f"{where}: NAV_DELAY is skipped by ArduPlane while armed")
     frames = FRAMES_NAV if has_position(it.command) else FRAMES_DO
     if it.frame not in frames:
         raise MissionError(f"{where}: frame {it.frame} not accepted by ArduPilot; expected one of {sorted(frames)}")
