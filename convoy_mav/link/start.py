@@ -5,26 +5,29 @@ Time: everything runs in VEHICLE time, read from the vehicles' own `time_boot_ms
 GLOBAL_POSITION_INT, ...), so a fake fleet sped up X times and real aircraft are driven by the
 same code; `time_scale` overrides the estimate (vehicle seconds per wall second).
 
-Plan time t: the plan's t = 0 is the one `phase_rad` (angle about each circle's centre, ENU, CCW
-from east) and `entry_offset_s` refer to. Each aircraft is released at plan time `release_s`
-(plan.json's release schedule; its entry offset when there is none). Mission time starts at the
-earliest release, so plan time = mission time + min(release_s).
+Times: T0 is the common mission start (plan.json `schedule[].start_s` counts from it, and so do
+`release_s` and `first_entry_s`); T0 is taken on each vehicle's own clock. Circle time 0 is
+T0 + `missions.t_entry_s`, where each aircraft is at `phase_rad` (angle about its circle's
+centre, ENU, CCW from east); the planned angle then advances at the circle's (wind-aware) rate.
 
-Start action per autopilot at release time:
-- on the ground (disarmed): ArduPlane: MAV_CMD_DO_SET_MODE AUTO (custom mode 10) then
-  MAV_CMD_COMPONENT_ARM_DISARM (ArduPlane starts the mission when armed in AUTO); PX4: arm,
-  then MAV_CMD_MISSION_START (300), which switches to AUTO.MISSION.
-- already flying and holding (plan gives `hold_seq`, its staging LOITER_UNLIM): MISSION_SET_CURRENT
-  to the item after the hold, in AUTO.
-Phase error is a time: dt_ahead_s = how many seconds the aircraft is ahead of its planned
-position along its circle (wind-aware when the plan carries wind). --keep-phase commands
-v = v_nom * (1 - dt_ahead_s / horizon_s), clamped to the aircraft's airspeed limits and to
-+-max_speed_change of v_nom, with MAV_CMD_DO_CHANGE_SPEED (178, speed type 0 = airspeed).
+Start actions, at T0 + start_s per aircraft:
+- ArduPlane: MAV_CMD_DO_SET_MODE AUTO (custom mode 10), then MAV_CMD_COMPONENT_ARM_DISARM if
+  disarmed: armed in AUTO it runs the mission from item 1 (takeoff on the ground).
+- PX4: arm if disarmed, then MAV_CMD_MISSION_START (300), which switches to AUTO.MISSION.
+- Plans with release timing (form b) hold in a staging LOITER_UNLIM: at T0 + release_s the
+  ground sets the join item current (MISSION_SET_CURRENT release_seq).
+
+Phase error is a time: ahead_s = seconds the aircraft is ahead of its planned point on its
+circle, from each GLOBAL_POSITION_INT and that sample's own time_boot_ms. --keep-phase commands
+v = v_plan * (1 - (ahead_s - ref_s) / horizon_s) within the aircraft's airspeed limits with
+MAV_CMD_DO_CHANGE_SPEED (178, speed type 0 = airspeed), ref_s being the fleet's median error
+(the paper keeps spacing "with respect to the other UAVs") or 0 for the plan's absolute clock.
 """
 
 from __future__ import annotations
 
 import math
+import statistics
 import sys
 import threading
 import time
@@ -55,7 +58,8 @@ def _wrap_pi(a: float) -> float:
 
 @dataclass(frozen=True)
 class AircraftTiming:
-    """One aircraft's circle and timing from plan.json."""
+    """One aircraft's circle and schedule, from plan.json. Times are seconds after T0 (the
+    common mission start)."""
 
     name: str
     sysid: int
@@ -65,17 +69,20 @@ class AircraftTiming:
     radius_m: float
     direction: int              # +1 CCW, -1 CW (seen from above)
     airspeed_mps: float
-    phase_rad: float            # angle about the centre at plan t = 0 (ENU, CCW from east)
-    entry_offset_s: float       # first entry into the convoy disk, plan time
-    release_s: float            # when to start/release it, plan time
+    phase_rad: float            # angle about the centre at circle time 0 (= T0 + t_entry_s)
+    start_s: float              # when to put it in AUTO and start it
+    release_s: float | None     # form (b): when to release it from its staging hold
+    release_seq: int | None     # ... by setting this item current (the join waypoint)
+    first_entry_s: float | None  # planned first entry into the convoy disk
     airspeed_min_mps: float
     airspeed_max_mps: float
-    hold_seq: int | None = None  # staging LOITER_UNLIM item, if the mission has one
 
 
 @dataclass(frozen=True)
 class FleetTiming:
+    timing: str                  # "mission" (a): holds end by themselves; "release" (b): ground releases
     lap_s: float
+    t_entry_s: float             # circle time 0, seconds after T0
     aircraft: tuple[AircraftTiming, ...]
     wind_e_mps: float = 0.0
     wind_n_mps: float = 0.0
@@ -83,71 +90,50 @@ class FleetTiming:
     convoy_lon_deg: float | None = None
     convoy_radius_m: float | None = None
 
-    @property
-    def t0_plan_s(self) -> float:
-        return min(a.release_s for a in self.aircraft)
 
-
-def _get(d: dict, *keys, default=None):
-    for k in keys:
-        if k in d and d[k] is not None:
-            return d[k]
-    return default
-
-
-def _latlon(d: dict, prefix: str = "") -> tuple[float | None, float | None]:
-    sub = d.get(prefix) if prefix else d
-    if isinstance(sub, dict):
-        return (_get(sub, "lat_deg", "lat"), _get(sub, "lon_deg", "lon"))
-    return (_get(d, f"{prefix}_lat_deg", f"{prefix}_lat"), _get(d, f"{prefix}_lon_deg", f"{prefix}_lon"))
+def _need(d: dict, key: str, where: str):
+    if d.get(key) is None:
+        raise LinkError(f"plan.json: {where}.{key} missing; expected a plan written by `convoy-mav plan --out`")
+    return d[key]
 
 
 def timing_from_plan(plan: dict, mapping: dict[str, int]) -> FleetTiming:
-    """Read circles and the release schedule from plan.json (tolerant of nesting: a `circle`
-    sub-object or flat `center_lat_deg` fields)."""
-    releases: dict[str, float] = {}
-    sched = _get(plan, "release_schedule", "releases", "schedule", default=[])
-    if isinstance(sched, dict):
-        sched = [{"name": k, "release_s": v} for k, v in sched.items()]
-    for r in sched or []:
-        t = _get(r, "release_s", "release_offset_s", "t_s", "offset_s")
-        if t is not None:
-            releases[r["name"]] = float(t)
-    lap_s = float(_get(plan, "lap_s", default=0.0) or 0.0)
+    """Circles and the release schedule from plan.json (as export.plan_document writes it)."""
+    missions = plan.get("missions") or {}
+    timing = missions.get("timing", "mission")
+    sched = {r["name"]: r for r in plan.get("schedule") or [] if "name" in r}
+    sc_ac = ((plan.get("scenario") or {}).get("aircraft") or {})
     out = []
-    for ac in plan.get("aircraft", []):
-        c = ac.get("circle", ac)
-        lat, lon = _latlon(c, "center")
-        if lat is None:
-            lat, lon = _get(c, "center_lat_deg", "lat_deg"), _get(c, "center_lon_deg", "lon_deg")
-        if lat is None or lon is None:
-            raise LinkError(f"plan.json: aircraft {ac.get('name')!r} has no circle centre lat/lon")
-        d = _get(c, "direction", default="ccw")
-        direction = (1 if d in ("ccw", 1, "+1") else -1) if not isinstance(d, (int, float)) else (1 if d > 0 else -1)
-        v = float(_get(c, "airspeed_mps", default=_get(ac, "airspeed_mps", default=20.0)))
-        vmin = float(_get(ac, "airspeed_min_mps", "min_airspeed_mps", default=v * 0.85))
-        vmax = float(_get(ac, "airspeed_max_mps", "max_airspeed_mps", default=v * 1.15))
-        entry = float(_get(ac, "entry_offset_s", default=_get(c, "entry_offset_s", default=0.0)))
+    for i, ac in enumerate(plan.get("aircraft", [])):
+        where = f"aircraft[{i}]"
+        v = float(_need(ac, "airspeed_mps", where))
+        r = sched.get(ac["name"], {})
+        d = ac.get("direction", plan.get("direction", "ccw"))
         out.append(AircraftTiming(
             name=ac["name"], sysid=mapping[ac["name"]], autopilot=ac["autopilot"],
-            center_lat_deg=float(lat), center_lon_deg=float(lon),
-            radius_m=float(_get(c, "radius_m")), direction=direction, airspeed_mps=v,
-            phase_rad=float(_get(c, "phase_rad", default=_get(ac, "phase_rad", default=0.0))),
-            entry_offset_s=entry, release_s=releases.get(ac["name"], entry),
-            airspeed_min_mps=vmin, airspeed_max_mps=vmax,
-            hold_seq=_get(ac, "hold_seq", "staging_hold_seq")))
-    if not lap_s > 0 and out:
-        lap_s = TWO_PI * out[0].radius_m / out[0].airspeed_mps
+            center_lat_deg=float(_need(ac, "center_lat_deg", where)),
+            center_lon_deg=float(_need(ac, "center_lon_deg", where)),
+            radius_m=float(_need(ac, "radius_m", where)),
+            direction=1 if d == "ccw" else -1, airspeed_mps=v,
+            phase_rad=float(_need(ac, "phase_rad", where)),
+            start_s=float(r.get("start_s") or 0.0),
+            release_s=float(r["release_s"]) if timing == "release" and r.get("release_s") is not None else None,
+            release_seq=int(r["release_seq"]) if timing == "release" and r.get("release_seq") is not None else None,
+            first_entry_s=float(r["first_entry_s"]) if r.get("first_entry_s") is not None else None,
+            airspeed_min_mps=float(ac.get("airspeed_min_mps") or sc_ac.get("min_airspeed_mps") or 0.9 * v),
+            airspeed_max_mps=float(ac.get("airspeed_max_mps") or sc_ac.get("max_airspeed_mps") or 1.1 * v)))
+    if not out:
+        raise LinkError("plan.json: aircraft list is empty")
+    lap_s = float(_need(plan, "lap_s", "plan"))
     wind = plan.get("wind") or {}
     we = wn = 0.0
-    if wind:
-        spd = float(_get(wind, "speed_mps", default=0.0))
-        frm = math.radians(float(_get(wind, "from_deg", default=0.0)))
-        we, wn = -spd * math.sin(frm), -spd * math.cos(frm)     # air moves toward from+180
-    cv = plan.get("convoy") or {}
-    clat, clon = _latlon(cv) if cv else (None, None)
-    return FleetTiming(lap_s, tuple(out), we, wn, clat, clon,
-                       _get(cv, "radius_m", "r_m") if cv else None)
+    if wind and wind.get("speed_mps"):
+        spd = float(wind["speed_mps"])
+        frm = math.radians(float(wind.get("from_deg", 0.0)))
+        we, wn = -spd * math.sin(frm), -spd * math.cos(frm)     # air moves toward from + 180 deg
+    t_entry = float(missions.get("t_entry_s", 0.0))
+    return FleetTiming(timing, lap_s, t_entry, tuple(out), we, wn, plan.get("convoy_lat_deg"),
+                       plan.get("convoy_lon_deg"), plan.get("sensor_radius_m"))
 
 
 class _Track:
@@ -215,50 +201,64 @@ class VehicleClock:
     def rate(self) -> float:
         return self._rate
 
+    @property
+    def settled(self) -> bool:
+        """The rate is known: given, or measured over more than a second."""
+        if self.fixed_scale is not None:
+            return True
+        s = self._sample()
+        return self._first is not None and s is not None and s[0] - self._first[0] > 1.0
+
 
 @dataclass
 class AircraftStatus:
     name: str
     sysid: int
+    started: bool = False
     released: bool = False
-    release_mission_s: float | None = None
-    ahead_s: float | None = None
+    t0_vehicle_s: float | None = None     # this vehicle's clock at T0 (its start)
+    ahead_s: float | None = None          # + ahead of its planned point on the circle, - behind
     radial_error_m: float | None = None
     speed_cmd_mps: float | None = None
-    entries_plan_s: list[float] = field(default_factory=list)   # convoy-disk entries (plan time)
+    entries_s: list[float] = field(default_factory=list)   # convoy-disk entries, s after T0
     error: str = ""
-    _inside: bool = False
+    _last: tuple[float, float] | None = None                # (t_s, distance to convoy - r)
 
 
 @dataclass
 class StartReport:
     statuses: list[AircraftStatus]
     lap_s: float
-    planned_entry_offsets_s: dict[str, float]
-    samples: list[dict] = field(default_factory=list)   # per tick: plan time and ahead_s per name
+    planned_first_entry_s: dict[str, float | None]
+    samples: list[tuple[float, str, float]] = field(default_factory=list)   # (t_s, name, ahead_s)
+    speed_commands: list[tuple[float, str, float]] = field(default_factory=list)  # (t_s, name, mps)
+    interrupted: bool = False
+
+    def status(self, name: str) -> AircraftStatus:
+        return next(s for s in self.statuses if s.name == name)
 
     def entry_spacing(self) -> list[tuple[str, str, float, float]]:
         """(a, b, planned_s, measured_s) between consecutive first entries into the convoy disk."""
-        order = sorted(self.statuses, key=lambda s: self.planned_entry_offsets_s[s.name])
+        order = sorted((s for s in self.statuses if self.planned_first_entry_s.get(s.name) is not None),
+                       key=lambda s: self.planned_first_entry_s[s.name])
         out = []
         for a, b in zip(order, order[1:]):
-            if a.entries_plan_s and b.entries_plan_s:
+            if a.entries_s and b.entries_s:
                 out.append((a.name, b.name,
-                            self.planned_entry_offsets_s[b.name] - self.planned_entry_offsets_s[a.name],
-                            b.entries_plan_s[0] - a.entries_plan_s[0]))
+                            self.planned_first_entry_s[b.name] - self.planned_first_entry_s[a.name],
+                            b.entries_s[0] - a.entries_s[0]))
         return out
 
 
 def _start_one(client: MissionClient, info: VehicleInfo, a: AircraftTiming) -> None:
-    """Put one aircraft in AUTO and start it (or release it from its hold)."""
-    if info.armed and a.hold_seq is not None:
-        client.set_current(a.hold_seq + 1)
-        return
+    """Put one aircraft in AUTO and start its mission, as each autopilot expects."""
     if a.autopilot == "ardupilot":
+        # ArduPlane: AUTO first, then arm; armed in AUTO it runs the mission (takeoff first)
         client.command(MAV_CMD_DO_SET_MODE, (1, ARDUPLANE_AUTO), "MAV_CMD_DO_SET_MODE AUTO")
         if not info.armed:
             client.command(MAV_CMD_COMPONENT_ARM_DISARM, (1,), "MAV_CMD_COMPONENT_ARM_DISARM arm")
     else:
+        # PX4: arm, then MAV_CMD_MISSION_START (switches to AUTO.MISSION from the first item)
         if not info.armed:
             client.command(MAV_CMD_COMPONENT_ARM_DISARM, (1,), "MAV_CMD_COMPONENT_ARM_DISARM arm")
         client.command(MAV_CMD_MISSION_START, (0, 0), "MAV_CMD_MISSION_START")
@@ -268,12 +268,12 @@ def change_speed(client: MissionClient, airspeed_mps: float) -> None:
     client.command(MAV_CMD_DO_CHANGE_SPEED, (0, airspeed_mps, -1), "MAV_CMD_DO_CHANGE_SPEED", retries=2)
 
 
-def format_status(t_plan_s: float, statuses: list[AircraftStatus], spacing: list[str]) -> str:
-    parts = [f"t={t_plan_s:8.1f}s"]
+def format_status(t_s: float, statuses: list[AircraftStatus], spacing: list[str]) -> str:
+    parts = [f"T0+{t_s:7.1f}s"]
     for s in statuses:
         if s.error:
             parts.append(f"{s.name}: ERROR")
-        elif not s.released:
+        elif not s.started:
             parts.append(f"{s.name}: waiting")
         elif s.ahead_s is None:
             parts.append(f"{s.name}: en route")
@@ -285,24 +285,40 @@ def format_status(t_plan_s: float, statuses: list[AircraftStatus], spacing: list
     return " | ".join(parts)
 
 
+def phase_speed_mps(a: AircraftTiming, ahead_s: float, horizon_s: float, deadband_s: float) -> float:
+    """Airspeed that removes `ahead_s` of timing error over about `horizon_s`, within limits
+    (paper section IV: keep the entry spacing by slowing down and speeding up)."""
+    dt = ahead_s if abs(ahead_s) > deadband_s else 0.0
+    v = a.airspeed_mps * (1.0 - dt / horizon_s)
+    return round(min(a.airspeed_max_mps, max(a.airspeed_min_mps, v)), 1)
+
+
 def start_fleet(plan_dir: str | Path, connections: list[str], *, sysid_map: dict[str, int] | None = None,
                 signing_key: bytes | None = None, duration_s: float | None = None,
                 keep_phase: bool = False, time_scale: float | None = None,
-                horizon_s: float | None = None, max_speed_change: float = 0.15,
-                deadband_s: float = 0.3, on_circle_tol: float = 0.25,
-                offsets_override_s: dict[str, float] | None = None,
-                status_period_s: float = 1.0, out=None, stop: threading.Event | None = None,
+                horizon_s: float | None = None, deadband_s: float = 0.3, on_circle_tol: float = 0.25,
+                phase_reference: str = "fleet",
+                delays_s: dict[str, float] | None = None, status_period_s: float = 1.0,
+                position_rate_hz: float = 20.0, out=None, stop: threading.Event | None = None,
                 discover_timeout_s: float = 5.0, timeouts: Timeouts = Timeouts()) -> StartReport:
-    """Start each aircraft at its scheduled offset and monitor phase; return what was measured.
+    """Start each aircraft at its scheduled offset and monitor its phase; return what was measured.
 
-    duration_s: monitoring length in VEHICLE seconds after the last release (None = until
-    Ctrl-C or `stop`). offsets_override_s: extra delay (vehicle s) per aircraft name, e.g. to
-    test phase keeping on a late starter. Ctrl-C ends monitoring and leaves the aircraft
-    loitering (their nominal airspeed restored if keep-phase changed it).
+    duration_s: monitoring length in VEHICLE seconds after T0 (None: until Ctrl-C or `stop`).
+    delays_s: extra start delay (vehicle s) per aircraft name (e.g. to rehearse a late starter).
+    phase_reference: "fleet" (default) keeps each aircraft's timing error relative to the fleet's
+    median, i.e. the entry spacing; "plan" holds each to the plan's absolute clock.
+    Ctrl-C ends monitoring and leaves the aircraft flying their missions (loitering on their
+    circles); if keep-phase changed an airspeed, the planned airspeed is restored.
     """
     out = out if out is not None else sys.stdout
+    if phase_reference not in ("fleet", "plan"):
+        raise LinkError(f"phase_reference {phase_reference!r}: expected 'fleet' or 'plan'")
     pm = load_plan_missions(plan_dir)
-    offsets_override_s = offsets_override_s or {}
+    delays_s = delays_s or {}
+    unknown = sorted(set(delays_s) - {a.name for a in pm.aircraft})
+    if unknown:
+        raise LinkError(f"--delay {unknown[0]}: not an aircraft of the plan")
+    report: StartReport | None = None
     with GroundStation(connections, signing_key=signing_key) as gs:
         discovered = None
         if all(a.sysid is None for a in pm.aircraft) and not sysid_map:
@@ -310,115 +326,138 @@ def start_fleet(plan_dir: str | Path, connections: list[str], *, sysid_map: dict
         mapping = resolve_mapping(pm, sysid_map or {}, discovered)
         found = gs.require(mapping.values(), timeout_s=discover_timeout_s)
         ft = timing_from_plan(pm.plan, mapping)
-        problems = [f"{a.name} (sysid {a.sysid}): autopilot {found[a.sysid][1].autopilot_name}, plan is "
-                    f"for {a.autopilot}" for a in ft.aircraft
+        problems = [f"{a.name} (sysid {a.sysid}): HEARTBEAT autopilot is {found[a.sysid][1].autopilot_name}, "
+                    f"the plan is for {a.autopilot}" for a in ft.aircraft
                     if found[a.sysid][1].autopilot != DIALECT_AUTOPILOT[a.autopilot]]
         if problems:
             raise PrecheckError("; ".join(problems) + " (nothing was sent)")
         clients = {a.name: MissionClient(found[a.sysid][0], a.sysid, found[a.sysid][1].compid, timeouts)
                    for a in ft.aircraft}
-        clocks = {a.name: VehicleClock(found[a.sysid][0], a.sysid, time_scale) for a in ft.aircraft}
+        links = {a.name: found[a.sysid][0] for a in ft.aircraft}
+        clocks = {a.name: VehicleClock(links[a.name], a.sysid, time_scale) for a in ft.aircraft}
         tracks = {a.name: _Track(a, ft) for a in ft.aircraft}
         horizon = horizon_s if horizon_s is not None else ft.lap_s
         statuses = [AircraftStatus(a.name, a.sysid) for a in ft.aircraft]
         st = {s.name: s for s in statuses}
-        report = StartReport(statuses, ft.lap_s, {a.name: a.entry_offset_s for a in ft.aircraft})
-        ref = ft.aircraft[0].name
-
-        # the mission clock: vehicle seconds of the reference vehicle since now
-        deadline = time.monotonic() + discover_timeout_s
-        while clocks[ref].now_s() is None and time.monotonic() < deadline:
-            time.sleep(0.05)
-        v0 = clocks[ref].now_s()
-        if v0 is None:
-            raise LinkError(f"sysid {ft.aircraft[0].sysid}: no time_boot_ms (SYSTEM_TIME / GLOBAL_POSITION_INT) "
-                            f"received; cannot keep the schedule in vehicle time")
-        def mission_s() -> float:
-            return clocks[ref].now_s() - v0
-
-        release_at = {a.name: a.release_s - ft.t0_plan_s + offsets_override_s.get(a.name, 0.0)
-                      for a in ft.aircraft}
-        last_release = max(release_at.values())
-        pending = sorted(ft.aircraft, key=lambda a: release_at[a.name])
-        starters: list[threading.Thread] = []
-        tty = hasattr(out, "isatty") and out.isatty()
-        last_print = -1e9
-        speed_sent: dict[str, tuple[float, float]] = {}
+        report = StartReport(statuses, ft.lap_s, {a.name: a.first_entry_s for a in ft.aircraft})
         stop = stop or threading.Event()
 
-        def do_start(a: AircraftTiming):
-            s = st[a.name]
+        # position often enough to time entries in vehicle time (real GCSs set stream rates too)
+        for a in ft.aircraft:
+            links[a.name].send(lambda mav, a=a: mav.command_long_send(
+                a.sysid, found[a.sysid][1].compid, 511, 0, 33, 1e6 / position_rate_hz, 0, 0, 0, 0, 0))
+        # wait until every vehicle clock's rate is measured (sped-up fakes run X times wall time)
+        deadline = time.monotonic() + discover_timeout_s + 2.0
+        while (any(c.now_s() is None for c in clocks.values())
+               or any(not c.settled for c in clocks.values())) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        for a in ft.aircraft:
+            if clocks[a.name].now_s() is None:
+                raise LinkError(f"sysid {a.sysid}: no time_boot_ms (SYSTEM_TIME / GLOBAL_POSITION_INT) "
+                                f"received; cannot keep the schedule in vehicle time")
+        # T0 on each vehicle's own clock; a delayed aircraft simply starts later on it
+        t0 = {a.name: clocks[a.name].now_s() for a in ft.aircraft}
+
+        def since_t0(name: str) -> float:
+            return clocks[name].now_s() - t0[name]
+
+        actions: list[threading.Thread] = []
+        to_start = {a.name: a.start_s + delays_s.get(a.name, 0.0) for a in ft.aircraft}
+        to_release = {a.name: a.release_s + delays_s.get(a.name, 0.0) for a in ft.aircraft
+                      if a.release_s is not None and a.release_seq is not None}
+        by_name = {a.name: a for a in ft.aircraft}
+        speed_sent: dict[str, tuple[float, float]] = {}
+        last_pos_t: dict[str, int] = {}
+        tty = hasattr(out, "isatty") and out.isatty()
+        last_print = -1e9
+
+        def act(name: str, what: Callable[[], None], flag: str | None):
+            s = st[name]
             try:
-                _start_one(clients[a.name], found[a.sysid][1], a)
-                s.release_mission_s = mission_s()
+                what()
+                if flag:
+                    setattr(s, flag, True)
             except ConvoyMavError as exc:
                 s.error = str(exc)
 
+        def spawn(name, what, flag):
+            th = threading.Thread(target=act, args=(name, what, flag), daemon=True, name=f"{flag} {name}")
+            th.start()
+            actions.append(th)
+
         try:
             while not stop.is_set():
-                now_m = mission_s()
-                while pending and now_m >= release_at[pending[0].name]:
-                    a = pending.pop(0)
-                    st[a.name].released = True
-                    th = threading.Thread(target=do_start, args=(a,), daemon=True, name=f"start {a.name}")
-                    th.start()
-                    starters.append(th)
-                t_plan = now_m + ft.t0_plan_s
+                for name in list(to_start):
+                    if since_t0(name) >= to_start[name]:
+                        del to_start[name]
+                        a = by_name[name]
+                        spawn(name, lambda a=a: _start_one(clients[a.name], found[a.sysid][1], a), "started")
+                for name in list(to_release):
+                    if st[name].started and since_t0(name) >= to_release[name]:
+                        del to_release[name]
+                        spawn(name, lambda n=name: clients[n].set_current(by_name[n].release_seq), "released")
+                fresh = []
                 for a in ft.aircraft:
                     s = st[a.name]
-                    if not s.released or s.error:
+                    if not s.started or s.error:
                         continue
-                    link = found[a.sysid][0]
-                    pos = link.latest(a.sysid, "GLOBAL_POSITION_INT", max_age_s=2.0)
-                    if pos is None:
+                    pos = links[a.name].latest(a.sysid, "GLOBAL_POSITION_INT", max_age_s=2.0)
+                    if pos is None or last_pos_t.get(a.name) == pos.time_boot_ms:
                         continue
+                    last_pos_t[a.name] = pos.time_boot_ms
+                    t_s = pos.time_boot_ms / 1000.0 - t0[a.name]      # the sample's own vehicle time
                     lat, lon = pos.lat / 1e7, pos.lon / 1e7
                     e, n, _ = geodetic2enu(lat, lon, 0.0, a.center_lat_deg, a.center_lon_deg, 0.0)
-                    rad = math.hypot(e, n)
-                    s.radial_error_m = rad - a.radius_m
+                    s.radial_error_m = math.hypot(e, n) - a.radius_m
+                    on_circle = abs(s.radial_error_m) <= on_circle_tol * a.radius_m
                     if ft.convoy_lat_deg is not None and ft.convoy_radius_m:
-                        inside = distance_m(lat, lon, ft.convoy_lat_deg, ft.convoy_lon_deg) <= ft.convoy_radius_m
-                        if inside and not s._inside and abs(s.radial_error_m) <= on_circle_tol * a.radius_m:
-                            s.entries_plan_s.append(t_plan)
-                        s._inside = inside
-                    if abs(s.radial_error_m) > on_circle_tol * a.radius_m:
+                        gap = distance_m(lat, lon, ft.convoy_lat_deg, ft.convoy_lon_deg) - ft.convoy_radius_m
+                        if on_circle and s._last is not None and s._last[1] > 0 >= gap and t_s > s._last[0]:
+                            # crossing time interpolated between the two samples
+                            f = s._last[1] / (s._last[1] - gap)
+                            s.entries_s.append(s._last[0] + f * (t_s - s._last[0]))
+                        s._last = (t_s, gap)
+                    if not on_circle:
                         s.ahead_s = None       # still en route to its circle
                         continue
-                    s.ahead_s = tracks[a.name].ahead_s(math.atan2(n, e) % TWO_PI, t_plan)
-                    if keep_phase and s.release_mission_s is not None:
-                        dt = s.ahead_s if abs(s.ahead_s) > deadband_s else 0.0
-                        v = a.airspeed_mps * (1.0 - dt / horizon)
-                        lo = max(a.airspeed_min_mps, a.airspeed_mps * (1 - max_speed_change))
-                        hi = min(a.airspeed_max_mps, a.airspeed_mps * (1 + max_speed_change))
-                        v = round(min(hi, max(lo, v)), 1)
+                    s.ahead_s = tracks[a.name].ahead_s(math.atan2(n, e) % TWO_PI, t_s - ft.t_entry_s)
+                    report.samples.append((t_s, a.name, s.ahead_s))
+                    fresh.append(a)
+                if keep_phase and fresh:
+                    on = [st[a.name].ahead_s for a in ft.aircraft if st[a.name].ahead_s is not None]
+                    # "with respect to the other UAVs" (section IV): the spacing is what matters, so
+                    # the reference is the fleet's median timing error, not the absolute plan clock
+                    ref = statistics.median(on) if phase_reference == "fleet" and len(on) > 1 else 0.0
+                    for a in fresh:
+                        s = st[a.name]
+                        v = phase_speed_mps(a, s.ahead_s - ref, horizon, deadband_s)
                         prev = speed_sent.get(a.name)
-                        if prev is None or abs(prev[0] - v) >= 0.2 or (now_m - prev[1] > 10 and prev[0] != v):
-                            try:
-                                change_speed(clients[a.name], v)
-                                speed_sent[a.name] = (v, now_m)
-                                s.speed_cmd_mps = v
-                            except ConvoyMavError as exc:
-                                s.error = str(exc)
-                report.samples.append({"t_plan_s": t_plan,
-                                       **{s.name: s.ahead_s for s in statuses}})
+                        if (prev is None and v == a.airspeed_mps) or (prev is not None and abs(prev[0] - v) < 0.2):
+                            continue
+                        s.speed_cmd_mps = v
+                        speed_sent[a.name] = (v, since_t0(a.name))
+                        report.speed_commands.append((since_t0(a.name), a.name, v))
+                        spawn(a.name, lambda c=clients[a.name], v=v: change_speed(c, v), None)
                 if time.monotonic() - last_print >= status_period_s:
                     last_print = time.monotonic()
                     spacing = []
-                    order = sorted(ft.aircraft, key=lambda a: a.entry_offset_s)
+                    order = sorted((a for a in ft.aircraft if a.first_entry_s is not None),
+                                   key=lambda a: a.first_entry_s)
                     for a, b in zip(order, order[1:]):
                         sa, sb = st[a.name].ahead_s, st[b.name].ahead_s
                         if sa is not None and sb is not None:
-                            spacing.append(f"{a.name}->{b.name} {b.entry_offset_s - a.entry_offset_s + sa - sb:.1f}s")
-                    line = format_status(t_plan, statuses, spacing)
+                            spacing.append(f"{a.name}>{b.name} {b.first_entry_s - a.first_entry_s + sa - sb:.1f}s")
+                    line = format_status(since_t0(ft.aircraft[0].name), statuses, spacing)
                     print(("\r" + line + "\033[K") if tty else line, file=out, end="" if tty else "\n",
                           flush=True)
-                if duration_s is not None and not pending and now_m >= last_release + duration_s:
+                if duration_s is not None and not to_start and not to_release \
+                        and min(since_t0(a.name) for a in ft.aircraft) >= duration_s:
                     break
-                time.sleep(0.05)
+                time.sleep(0.02)
         except KeyboardInterrupt:
-            print("\nmonitoring stopped; aircraft left loitering on their circles", file=out)
+            report.interrupted = True
         finally:
-            for th in starters:
+            for th in actions:
                 th.join(timeout=5.0)
             if keep_phase:      # leave them at their planned airspeed, not a correction
                 for a in ft.aircraft:
@@ -429,4 +468,7 @@ def start_fleet(plan_dir: str | Path, connections: list[str], *, sysid_map: dict
                             pass
             if tty:
                 print(file=out)
-        return report
+            if report.interrupted:
+                print("monitoring stopped; the aircraft keep flying their missions (loitering on "
+                      "their circles)", file=out)
+    return report

@@ -14,7 +14,6 @@ Per vehicle, in its own thread:
 
 from __future__ import annotations
 
-import json
 import sys
 import threading
 import time
@@ -24,6 +23,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 from convoy_mav.errors import ConvoyMavError, LinkError
+from convoy_mav.export import read_plan_dir
 from convoy_mav.fileio import atomic_write_text
 from convoy_mav.formats import waypoints
 from convoy_mav.geo import distance_m
@@ -55,31 +55,8 @@ class PlanMissions:
 
     @property
     def launch(self) -> tuple[float, float] | None:
-        la = self.plan.get("launch") or {}
-        lat = la.get("lat_deg", la.get("lat"))
-        lon = la.get("lon_deg", la.get("lon"))
+        lat, lon = self.plan.get("launch_lat_deg"), self.plan.get("launch_lon_deg")
         return (float(lat), float(lon)) if lat is not None and lon is not None else None
-
-
-def _read_plan_dir(plan_dir: Path) -> tuple[dict, dict[str, list[MissionItem]]]:
-    try:
-        from convoy_mav.export import read_plan_dir      # the exporter's own reader
-    except ImportError:
-        read_plan_dir = None
-    if read_plan_dir is not None:
-        return read_plan_dir(plan_dir)
-    pj = plan_dir / "plan.json"
-    if not pj.is_file():
-        raise LinkError(f"{plan_dir}: no plan.json; expected a directory written by `convoy-mav plan --out`")
-    try:
-        plan = json.loads(pj.read_text())
-    except json.JSONDecodeError as exc:
-        raise LinkError(f"{pj}: not valid JSON ({exc.msg} at line {exc.lineno})") from None
-    missions = {}
-    for ac in plan.get("aircraft", []):
-        wp = plan_dir / ac["files"]["waypoints"]
-        missions[ac["name"]] = waypoints.loads(wp.read_text())
-    return plan, missions
 
 
 def load_plan_missions(plan_dir: str | Path) -> PlanMissions:
@@ -87,7 +64,7 @@ def load_plan_missions(plan_dir: str | Path) -> PlanMissions:
     plan_dir = Path(plan_dir)
     if not plan_dir.is_dir():
         raise LinkError(f"{plan_dir}: not a directory; expected the output of `convoy-mav plan --out`")
-    plan, missions = _read_plan_dir(plan_dir)
+    plan, missions = read_plan_dir(plan_dir)
     out = []
     for i, ac in enumerate(plan.get("aircraft", [])):
         name = ac.get("name")

@@ -101,8 +101,56 @@ def make_plan_dir(root, names_sysids: list[tuple[str, int | None]], autopilot: s
         if sysid is not None:
             ac["sysid"] = sysid
         aircraft.append(ac)
-    plan = {"launch": {"lat_deg": launch[0], "lon_deg": launch[1]}, "lap_s": 60.0, "aircraft": aircraft}
+    plan = {"launch_lat_deg": launch[0], "launch_lon_deg": launch[1], "lap_s": 60.0, "aircraft": aircraft}
     if extra:
         plan.update(extra)
+    (root / "plan.json").write_text(json.dumps(plan, indent=1))
+    return root
+
+
+def make_start_plan_dir(root, n: int = 5, autopilot: str = "ardupilot", launch=LAUNCH, radius_m: float = 150.0,
+                        circle_north_m: float = 900.0, airspeed_mps: float = 22.0, sensor_radius_m: float = 60.0,
+                        limits_mps=(18.0, 26.0)):
+    """A plan dir for start/phase tests: n aircraft on one CCW circle, started from the same field
+    one after another, lap/n apart (so identical flights shifted by the schedule). plan.json has
+    the fields export.plan_document writes that start needs."""
+    import json
+    import math
+    from pathlib import Path
+
+    from convoy_mav.formats import waypoints
+    from convoy_mav.geo import enu2geodetic
+    from convoy_mav.missions.items import MissionItem, deg_to_e7
+
+    root = Path(root)
+    root.mkdir(parents=True, exist_ok=True)
+    clat, clon, _ = enu2geodetic(0.0, circle_north_m, 0.0, launch[0], launch[1], 584.0)
+    vlat, vlon, _ = enu2geodetic(0.0, circle_north_m + 0.9 * radius_m, 0.0, launch[0], launch[1], 584.0)
+    lap_s = 2 * math.pi * radius_m / airspeed_mps
+    items = []
+    if autopilot == "ardupilot":
+        items.append(MissionItem(seq=0, command=16, frame=0, x=deg_to_e7(launch[0]), y=deg_to_e7(launch[1]), z=584.0))
+    items.append(MissionItem(seq=len(items), command=22, param1=15.0, z=40.0, x=deg_to_e7(launch[0]),
+                             y=deg_to_e7(launch[1])))
+    items.append(MissionItem(seq=len(items), command=17, param3=-radius_m if autopilot == "ardupilot" else -radius_m,
+                             x=deg_to_e7(clat), y=deg_to_e7(clon), z=100.0))
+    aircraft, schedule = [], []
+    for i in range(n):
+        name = f"uav{i + 1}"
+        (root / f"{name}.waypoints").write_text(waypoints.dumps(items))
+        aircraft.append({"name": name, "sysid": i + 1, "autopilot": autopilot,
+                         "files": {"waypoints": f"{name}.waypoints", "qgc_plan": f"{name}.plan"},
+                         "center_lat_deg": clat, "center_lon_deg": clon, "radius_m": radius_m,
+                         "direction": "ccw", "airspeed_mps": airspeed_mps,
+                         "phase_rad": (-2 * math.pi * i / n) % (2 * math.pi),
+                         "entry_offset_s": i * lap_s / n,
+                         "airspeed_min_mps": limits_mps[0], "airspeed_max_mps": limits_mps[1]})
+        schedule.append({"name": name, "start_s": i * lap_s / n, "release_s": None, "release_seq": None,
+                         "first_entry_s": 100.0 + i * lap_s / n})
+    plan = {"launch_lat_deg": launch[0], "launch_lon_deg": launch[1], "launch_alt_amsl_m": 584.0,
+            "convoy_lat_deg": vlat, "convoy_lon_deg": vlon, "sensor_radius_m": sensor_radius_m,
+            "lap_s": lap_s, "direction": "ccw", "wind": None,
+            "missions": {"timing": "mission", "t_entry_s": 0.0, "lap_s": lap_s}, "schedule": schedule,
+            "aircraft": aircraft}
     (root / "plan.json").write_text(json.dumps(plan, indent=1))
     return root

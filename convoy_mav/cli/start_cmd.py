@@ -1,0 +1,73 @@
+"""`convoy-mav start DIR --connect URL ...`: start the fleet on schedule and watch its phase."""
+
+from __future__ import annotations
+
+import argparse
+
+NAME = "start"
+HELP = "start each aircraft at its scheduled offset and monitor phase and handoff spacing"
+ORDER = 55
+DESCRIPTION = (
+    "Put each aircraft of a `plan --out` directory in AUTO and start it (ArduPlane: AUTO then arm; "
+    "PX4: arm then MISSION_START) at its scheduled offset, or release it from its staging hold "
+    "(plans written with release timing), all in the vehicles' own time; then show each "
+    "aircraft's timing error on its circle and the handoff spacing. --keep-phase corrects drift "
+    "with small DO_CHANGE_SPEED airspeed changes within the aircraft's limits. Ctrl-C stops "
+    "monitoring and leaves the aircraft flying their missions.")
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("plan_dir", metavar="DIR", help="directory written by `convoy-mav plan --out` and uploaded")
+    p.add_argument("--connect", action="append", default=[], metavar="URL",
+                   help="udpin:0.0.0.0:14550, udpout:HOST:PORT, tcp:HOST:PORT or /dev/ttyACM0,57600; repeatable")
+    p.add_argument("--map", metavar="NAME=SYSID,...", help="aircraft to system id, overriding plan.json")
+    p.add_argument("--signing-key", metavar="KEY", help="MAVLink 2 signing passphrase or 64 hex digits")
+    p.add_argument("--keep-phase", action="store_true",
+                   help="correct timing drift with small airspeed changes (DO_CHANGE_SPEED)")
+    p.add_argument("--phase-reference", choices=("fleet", "plan"), default="fleet",
+                   help="keep spacing relative to the fleet (default) or to the plan's absolute clock")
+    p.add_argument("--duration", type=float, metavar="S",
+                   help="stop monitoring after S vehicle seconds (default: until Ctrl-C)")
+    p.add_argument("--time-scale", type=float, metavar="X",
+                   help="vehicle seconds per wall second (default: measured from the vehicles' clocks)")
+    p.add_argument("--delay", action="append", default=[], metavar="NAME=S",
+                   help="start NAME S vehicle seconds late (rehearsal of a late starter); repeatable")
+
+
+def _delays(items: list[str]) -> dict[str, float]:
+    from convoy_mav.errors import LinkError
+
+    out = {}
+    for it in items:
+        name, eq, val = it.partition("=")
+        try:
+            out[name.strip()] = float(val)
+        except ValueError:
+            raise LinkError(f"--delay {it!r}: expected NAME=SECONDS") from None
+        if not eq or not name.strip():
+            raise LinkError(f"--delay {it!r}: expected NAME=SECONDS")
+    return out
+
+
+def run(args: argparse.Namespace) -> int:
+    from convoy_mav.errors import LinkError
+    from convoy_mav.link.signing import parse_signing_key
+    from convoy_mav.link.start import start_fleet
+    from convoy_mav.link.upload import parse_map
+
+    if not args.connect:
+        raise LinkError("--connect: missing; expected at least one connection string")
+    if args.duration is not None and args.duration <= 0:
+        raise LinkError(f"--duration {args.duration:g}: expected > 0 s")
+    if args.time_scale is not None and args.time_scale <= 0:
+        raise LinkError(f"--time-scale {args.time_scale:g}: expected > 0")
+    key = parse_signing_key(args.signing_key) if args.signing_key is not None else None
+    report = start_fleet(args.plan_dir, args.connect, sysid_map=parse_map(args.map), signing_key=key,
+                         duration_s=args.duration, keep_phase=args.keep_phase, time_scale=args.time_scale,
+                         phase_reference=args.phase_reference, delays_s=_delays(args.delay))
+    for a, b, planned, measured in report.entry_spacing():
+        print(f"entry spacing {a} -> {b}: planned {planned:.1f} s, measured {measured:.1f} s")
+    failed = [s for s in report.statuses if s.error]
+    for s in failed:
+        print(f"convoy-mav start: error: {s.name} (sysid {s.sysid}): {s.error}")
+    return 1 if failed else 0

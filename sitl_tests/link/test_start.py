@@ -1,0 +1,108 @@
+"""`convoy-mav start`: schedule and phase keeping in vehicle time, against sped-up fake vehicles."""
+
+from __future__ import annotations
+
+import io
+import signal
+import statistics
+import threading
+
+import pytest
+
+from convoy_mav.cli import main
+from convoy_mav.link.errors import PrecheckError
+from convoy_mav.link.start import start_fleet
+from convoy_mav.link.upload import upload_fleet
+from convoy_mav.sim.fleet import Fleet
+from link_peers import make_start_plan_dir
+
+SPEEDUP = 20.0
+
+
+@pytest.mark.timeout(90)
+@pytest.mark.parametrize("autopilot,n", [("ardupilot", 5), ("px4", 3)])
+def test_start_schedule_reproduces_planned_entry_spacing(tmp_path, autopilot, n):
+    plan = make_start_plan_dir(tmp_path / "plan", n=n, autopilot=autopilot)
+    with Fleet(count=n, autopilot=autopilot, speedup=SPEEDUP) as fleet:
+        assert upload_fleet(plan, fleet.endpoints, progress=False).ok
+        out = io.StringIO()
+        rep = start_fleet(plan, fleet.endpoints, duration_s=100 + 45 * (n - 1) / n, out=out)
+        assert all(not s.error for s in rep.statuses), [s.error for s in rep.statuses]
+        for v in fleet.vehicles:
+            assert v.call(lambda x: (x.aircraft.mode, x.aircraft.armed)) == ("AUTO", True)
+    spacing = rep.entry_spacing()
+    assert len(spacing) == n - 1, [s.entries_s for s in rep.statuses]
+    for a, b, planned, measured in spacing:
+        assert abs(measured - planned) < 1.0, (a, b, planned, measured)
+    # plain status lines when the output is not a terminal
+    lines = out.getvalue().splitlines()
+    assert lines and all("\r" not in ln for ln in lines) and "uav1" in lines[-1]
+
+
+@pytest.mark.timeout(120)
+def test_keep_phase_pulls_back_an_aircraft_started_10s_late(tmp_path):
+    plan = make_start_plan_dir(tmp_path / "plan", n=3, autopilot="ardupilot")
+    with Fleet(count=3, autopilot="ardupilot", speedup=SPEEDUP) as fleet:
+        assert upload_fleet(plan, fleet.endpoints, progress=False).ok
+        rep = start_fleet(plan, fleet.endpoints, duration_s=300, keep_phase=True, delays_s={"uav2": 10.0},
+                          out=io.StringIO())
+        speeds = [v.call(lambda x: x.aircraft._eas_target) for v in fleet.vehicles]
+    assert all(not s.error for s in rep.statuses)
+
+    def relative_late(t_lo, t_hi):
+        """uav2's timing error relative to the others, averaged over [t_lo, t_hi] s after T0."""
+        rows = {}
+        for t, name, ahead in rep.samples:
+            if t_lo <= t <= t_hi:
+                rows.setdefault(round(t), {})[name] = ahead
+        rel = [r["uav2"] - statistics.mean([r["uav1"], r["uav3"]]) for r in rows.values() if len(r) == 3]
+        assert rel, "no samples with all three aircraft on the circle"
+        return statistics.mean(rel)
+
+    assert relative_late(60, 80) < -7.0          # it did start late ...
+    assert abs(relative_late(260, 300)) < 2.0    # ... and was pulled back within a few laps
+    late = [v for t, name, v in rep.speed_commands if name == "uav2"]
+    assert late and max(late) == 26.0                # it sped up, to its limit and no further
+    assert all(18.0 <= v <= 26.0 for t, name, v in rep.speed_commands)
+    # after monitoring, every aircraft is back at its planned airspeed
+    assert speeds == [22.0, 22.0, 22.0]
+
+
+@pytest.mark.timeout(60)
+def test_ctrl_c_stops_monitoring_and_leaves_aircraft_loitering(tmp_path):
+    plan = make_start_plan_dir(tmp_path / "plan", n=2, autopilot="px4")
+    with Fleet(count=2, autopilot="px4", speedup=SPEEDUP) as fleet:
+        assert upload_fleet(plan, fleet.endpoints, progress=False).ok
+        timer = threading.Timer(4.0, signal.raise_signal, args=(signal.SIGINT,))
+        timer.start()
+        try:
+            out = io.StringIO()
+            rep = start_fleet(plan, fleet.endpoints, out=out)     # no duration: until Ctrl-C
+        finally:
+            timer.cancel()
+        assert rep.interrupted
+        assert "monitoring stopped" in out.getvalue()
+        for v in fleet.vehicles:
+            assert v.call(lambda x: (x.aircraft.mode, x.aircraft.armed, x.aircraft.airborne)) == ("AUTO", True, True)
+
+
+@pytest.mark.timeout(30)
+def test_start_cli_refuses_dialect_mismatch_and_bad_args(tmp_path, capsys):
+    plan = make_start_plan_dir(tmp_path / "plan", n=2, autopilot="ardupilot")
+    with Fleet(count=2, autopilot="px4") as fleet:
+        with pytest.raises(PrecheckError, match="nothing was sent"):
+            start_fleet(plan, fleet.endpoints, duration_s=1)
+        assert all(v.call(lambda x: x.aircraft.armed) is False for v in fleet.vehicles)
+        assert main(["start", str(plan), "--connect", fleet.endpoints[0], "--delay", "uav9=3"]) == 2
+        assert "--delay uav9: not an aircraft of the plan" in capsys.readouterr().err
+
+
+@pytest.mark.timeout(60)
+def test_start_cli_end_to_end(tmp_path, capsys):
+    plan = make_start_plan_dir(tmp_path / "plan", n=2, autopilot="px4")
+    with Fleet(count=2, autopilot="px4", speedup=SPEEDUP) as fleet:
+        args = sum((["--connect", e] for e in fleet.endpoints), [])
+        assert main(["upload", str(plan), *args]) == 0
+        assert main(["start", str(plan), *args, "--duration", "130", "--keep-phase"]) == 0
+    out = capsys.readouterr().out
+    assert "entry spacing uav1 -> uav2: planned 21.4 s, measured 2" in out
