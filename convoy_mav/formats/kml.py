@@ -9,6 +9,7 @@ checked; KML stores coordinates as decimal text (simplekml writes them with repr
 
 from __future__ import annotations
 
+import re
 import xml.etree.ElementTree as ET
 
 import simplekml
@@ -41,7 +42,17 @@ def dumps(features: list[Feature], *, name: str = "convoy-mav plan") -> str:
         for key, value in props.items():
             if key != "name":
                 obj.extendeddata.newdata(name=str(key), value=str(value))
-    return doc.kml()
+    return _renumber_ids(doc.kml())
+
+
+def _renumber_ids(text: str) -> str:
+    """simplekml numbers objects from a process-wide counter; renumber them 1.. in document
+    order (ids and their #references) so the same features always give the same text."""
+    mapping: dict[str, str] = {}
+    for old in re.findall(r' id="(\d+)"', text):
+        mapping.setdefault(old, str(len(mapping) + 1))
+    text = re.sub(r' id="(\d+)"', lambda m: f' id="{mapping[m.group(1)]}"', text)
+    return re.sub(r">#(\d+)<", lambda m: f">#{mapping.get(m.group(1), m.group(1))}<", text)
 
 
 def loads(text: str) -> list[Feature]:

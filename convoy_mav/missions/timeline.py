@@ -112,6 +112,7 @@ class Flight:
     t_join_s: float
     entry_times_s: tuple[float, ...]  # first entries into the convoy disk after joining
     exit_error_bound_s: float       # ArduPlane's +-10 deg exit window effect on t_join
+    climb_short_m: float = 0.0      # climb left for the staging circle (0: layer reached at A)
     events: tuple[Event, ...] = field(default=())
 
     @property
@@ -258,10 +259,11 @@ def plan_flight(*, index: int, name: str, launch: tuple[float, float], circle_ce
         d_la = math.hypot(A[0] - launch[0], A[1] - launch[1])
         vz = min(opts.climb_rate_mps, 0.9 * V)
         v_h = math.sqrt(V * V - vz * vz)
-        # takeoff climbs along L->A for to_t seconds; the climb to the layer must also fit on the
-        # line before A (ArduPlane spreads it over TK->A, PX4 climbs at its rate): else refuse it
+        # takeoff climbs along L->A for to_t seconds and must end before A; the climb to the layer
+        # follows on TK->A (ArduPlane spreads it over the leg, PX4 climbs at its rate). What does
+        # not fit is finished on the staging circle (reported as climb_short_m).
         d_to = v_h * to_t
-        if d_la < d_to + v_h * climb_t:
+        if d_la < d_to + 1.0:
             return None
         TK = (launch[0] + d_to * u[0], launch[1] + d_to * u[1])
         t_to = line_time_s(launch, TK, V, wind, vz) if opts.takeoff else 0.0
@@ -272,7 +274,9 @@ def plan_flight(*, index: int, name: str, launch: tuple[float, float], circle_ce
         phi_a = math.atan2(A[1] - C[1], A[0] - C[0])
         t_arc = ctr.time_s(phi_a, alpha)
         t_leg = line_time_s(E, J, V, wind)
-        return dict(E=E, C=C, A=A, TK=TK, t_to=t_to, t_arr=t_arr, alpha=alpha, t_arc=t_arc,
+        short = max(0.0, (transit_alt_m - (opts.takeoff_alt_m if opts.takeoff else transit_alt_m))
+                    - vz * (d_la - d_to) / v_h)
+        return dict(E=E, C=C, A=A, TK=TK, t_to=t_to, t_arr=t_arr, alpha=alpha, t_arc=t_arc, short=short,
                     t_leg=t_leg, d_tkA=math.hypot(A[0] - TK[0], A[1] - TK[1]))
 
     leg_min = max(opts.min_leg_factor * R_s, 1.3 * R_s)
@@ -280,6 +284,9 @@ def plan_flight(*, index: int, name: str, launch: tuple[float, float], circle_ce
     grid = np.linspace(leg_min, leg_min + leg_span, 200)
     vals = [layout(float(leg)) for leg in grid]
     ok = np.array([g is not None and ARC_MIN_RAD <= g["alpha"] <= ARC_MAX_RAD for g in vals])
+    fits = np.array([g is not None and g["short"] == 0.0 for g in vals])
+    if (ok & fits).any():
+        ok = ok & fits
     base = np.array([g["t_arr"] + g["t_arc"] + g["t_leg"] if g is not None else np.inf for g in vals])
     pair_ok = ok[1:] & ok[:-1]
 
@@ -338,6 +345,7 @@ def plan_flight(*, index: int, name: str, launch: tuple[float, float], circle_ce
                   leg_m=leg, hold_turns=k, hold_time_s=hold_time, staging_lap_s=lap_s,
                   t_takeoff_done_s=g["t_to"], t_arrive_s=g["t_arr"], t_exit_s=t_exit,
                   t_join_s=t_join, entry_times_s=entries, exit_error_bound_s=exit_err,
+                  climb_short_m=g["short"],
                   events=tuple(ev))
 
 
