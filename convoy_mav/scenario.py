@@ -6,7 +6,9 @@ with the dotted key, the bad value and what was expected. No planning decisions 
 
     [convoy]   lat_deg, lon_deg, ground_alt_m (AMSL, optional)
     [sensor]   radius_m  or  fov_deg (full cone angle of a nadir camera, uses aircraft.altitude_m)
-    [aircraft] count, airspeed_mps, max_bank_deg and/or turn_radius_m, altitude_m (above ground),
+    [aircraft] count, airspeed_mps (true airspeed: times over the ground follow TAS, and ArduPlane
+               SITL at 684 m flew AIRSPEED_CRUISE 22 m/s, an EAS, as about 23.5 m/s TAS),
+               max_bank_deg and/or turn_radius_m, altitude_m (above ground),
                autopilot = "ardupilot" | "px4", sysids, tracking_margin_m,
                min_airspeed_mps, max_airspeed_mps, takeoff
     [wind]     speed_mps, from_deg (compass, where the wind blows from)          (optional)
