@@ -17,7 +17,7 @@ Two timing forms share one geometry and one timeline:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 from convoy_mav.errors import MissionError
 from convoy_mav.geo import geodetic2enu
@@ -257,7 +257,10 @@ def build_missions(plan, *, timing: str = "mission", opts: tl.Options | None = N
 
 
 def schedule(fleet: Fleet, seqs: dict[str, dict]) -> list[dict]:
-    """Release schedule for ground-coordinated starts (form b), one entry per aircraft."""
+    """Release schedule for ground-coordinated starts (form b), one entry per aircraft: start every
+    mission at T0 (start_s), then at T0 + release_s set the current item to release_seq (the join
+    waypoint); the aircraft is then nominally at its staging exit point (release_at_e/n_m, ENU m
+    about the convoy). With form (a) files the same times are when the hold ends by itself."""
     out = []
     for f in fleet.flights:
         out.append({"name": f.name, "start_s": 0.0, "release_s": round(f.t_exit_s, 3),
@@ -267,6 +270,3 @@ def schedule(fleet: Fleet, seqs: dict[str, dict]) -> list[dict]:
                     if f.entry_times_s else None})
     return out
 
-
-def with_transit_alt(f: tl.Flight, alt_m: float) -> tl.Flight:
-    return replace(f, transit_alt_m=alt_m)

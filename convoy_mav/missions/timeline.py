@@ -24,6 +24,18 @@ This is the dialect-free half of mission building (pure, no I/O). For aircraft i
 Times are integrated along the same geometry in the plan's wind: straight legs at the groundspeed
 for their course, circles with `planner.wind.CircleTrack` (the planner's own timing).
 
+Error bound. The hold itself adds only the ArduPlane exit window (course within 10 deg of the
+bearing to J: leaving up to 10 deg before E shortens the path by R_s*(a - sin a) + ..., about
+0.01 s for R_s = 114 m; `Flight.exit_error_bound_s`). What the hold cannot remove is error made
+before it (takeoff run and climb, the capture of the staging circle), since the exit is tied to
+the arrival. Flown by the project's simulated ArduPlane/PX4 (L1 guidance, each autopilot's exit
+rules, sitl_tests/missions/test_timeline.py), first entries came within 0.03..2.3 s of this
+timeline (common start) and their spacing within 0.43 s of lap/N; with timed releases (form b)
+within 3.2 s, spacing within 1.9 s (the release finds the aircraft off E by its arrival error).
+ArduPlane also widens loiters with altitude (radius * EAS2TAS^2, plus a few metres of tracking
+offset): that changes the lap, equally for every aircraft on a shared circle, and is the
+planner's radius tolerance and the phase keeper's job, not modelled here.
+
 Frame: ENU metres about the convoy, angles CCW from east (radians); times in seconds after T0.
 """
 
