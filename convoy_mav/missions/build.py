@@ -203,10 +203,12 @@ def build_fleet(plan, opts: tl.Options | None = None) -> Fleet:
         warnings.append(f"closest predicted approach {sep.min_m:.1f} m between {sep.pair[0]} and "
                         f"{sep.pair[1]} at t={sep.t_s:.0f} s is below min_separation_m "
                         f"{opts.min_separation_m:g} m")
-    for f in flights:
+    for ap, f in zip(plan.aircraft, flights):
         if f.climb_short_m > 0:
+            why = ("; PX4 starts its LOITER_TIME timer only at altitude, so the hold may end a lap late"
+                   if ap.autopilot == "px4" else "")
             warnings.append(f"{f.name}: reaches its staging circle {f.climb_short_m:.0f} m below its "
-                            f"transit altitude and climbs there (PX4 starts its hold timer only at altitude)")
+                            f"transit altitude and climbs there{why}")
         lap_c = tl.circle_track(f.circle_center, f.circle_radius_m, f.direction, f.airspeed_mps, wind).lap_s
         if abs(lap_c - plan.lap_s) > 0.01 * plan.lap_s:
             warnings.append(f"{f.name}: circle lap {lap_c:.1f} s differs from the plan's {plan.lap_s:.1f} s")
