@@ -140,14 +140,25 @@ def test_mavsdk_imports_every_plan_item_for_item(name, exported):
                 # float32 params on the C side; frame 0 home comes back as 5 (same datum)
                 assert a.same_as(b, param_tol=1e-4, z_tol_m=1e-3, xy_tol=0), (ap.name, a, b)
             assert sum(i.current for i in got) == 1
+            # and its Mission Planner (.waypoints) importer
+            mp = mr.import_mission_planner_mission_from_string(
+                (exported[name] / f"{ap.name}.waypoints").read_text()).mission_items
             if ap.autopilot == "ardupilot":
-                # and its Mission Planner importer, for ArduPilot, prepends a copy of the home line
-                mp = mr.import_mission_planner_mission_from_string(
-                    (exported[name] / f"{ap.name}.waypoints").read_text()).mission_items
+                # for ArduPilot it prepends a copy of the home line (facts sheet 4c): skip it
                 assert len(mp) == len(want) + 1
-                for a, b in zip(mp[1:], want):
-                    assert (a.command, a.x, a.y) == (b.command, b.x, b.y)
+                mp = mp[1:]
+                for a, b in zip(mp, want):
+                    assert (a.command, a.frame, a.x, a.y) == (b.command, b.frame, b.x, b.y)
                     assert a.param3 == pytest.approx(b.param3, abs=1e-4)
+            else:
+                # PX4 files are the wire list (no home line): item for item
+                got = [MissionItem(seq=i.seq, frame=i.frame, command=i.command, current=i.current,
+                                   autocontinue=i.autocontinue, param1=i.param1, param2=i.param2,
+                                   param3=i.param3, param4=i.param4, x=i.x, y=i.y, z=i.z,
+                                   mission_type=i.mission_type) for i in mp]
+                assert len(got) == len(want)
+                assert all(a.same_as(b, param_tol=1e-4, z_tol_m=1e-3, xy_tol=0) and a.frame == b.frame
+                           for a, b in zip(got, want))
 
 
 def test_geojson_and_kml_round_trip():
