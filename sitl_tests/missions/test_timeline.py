@@ -167,7 +167,9 @@ def test_simulated_autopilots_fly_the_timeline(name, timing):
         flown = [t for t in _fly(plan, ap, f, missions[ap.name], seqs[ap.name], timing, t_end) if t >= fleet.t_join_s]
         planned = min(t for t in f.entry_times_s if t >= fleet.t_join_s)
         assert flown, f"{ap.name} never entered the convoy disk from its circle"
-        assert abs(flown[0] - planned) <= 4.0, (ap.name, flown[0], planned)    # absolute: takeoff, capture
+        # absolute error: takeoff run and circle capture, which no hold removes (see timeline.py)
+        assert abs(flown[0] - planned) <= (3.0 if timing == "mission" else 4.0), (ap.name, flown[0], planned)
         firsts.append(flown[0])
     gaps = np.diff(firsts)
-    assert np.all(np.abs(gaps - plan.lap_s / len(plan.aircraft)) <= 2.0), gaps
+    # spacing: the geometric exit keeps it within 0.5 s; a timed release meets the aircraft off E
+    assert np.all(np.abs(gaps - plan.lap_s / len(plan.aircraft)) <= (0.5 if timing == "mission" else 2.0)), gaps
