@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import time
 
 from pymavlink import mavutil
@@ -15,6 +16,10 @@ class Gcs:
 
     def __init__(self, endpoint: str, *, sysid: int = 255, compid: int = 190, key: bytes | None = None,
                  allow_unsigned: bool = False):
+        if key is not None:
+            # pymavlink re-creates conn.mav (dropping the signing setup) when it first sees a
+            # MAVLink 2 packet on a MAVLink 1 connection; start in MAVLink 2 so the key stays
+            os.environ["MAVLINK20"] = "1"
         self.conn = mavutil.mavlink_connection(endpoint, source_system=sysid, source_component=compid,
                                                dialect="ardupilotmega")
         if key is not None:
