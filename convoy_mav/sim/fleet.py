@@ -9,6 +9,12 @@ behind one port as through a router, each with its own system id) and replies to
 that last sent to it. A ground station must therefore send first (MAVProxy, MAVSDK and QGC
 send heartbeats; a raw pymavlink client should send a HEARTBEAT before waiting for one).
 
+Each vehicle handles what it received on its personality's main-loop tick (ArduPilot: 50 Hz,
+so an n-item upload takes about (n+1) x 20 ms, as measured on ArduPlane SITL; PX4 at once).
+With `tlog_dir`, every datagram a vehicle puts out is also logged to `vehicle-<sysid>.tlog`
+(before link faults, and whether or not a ground station is listening: a flight record),
+timestamped with simulated time (for dry-run analysis).
+
 Time: flight runs at `speedup` x wall time (`math.inf`: as fast as the CPU allows), or, with
 `lockstep=True`, only when the caller calls `advance(dt_s)`. Telemetry and protocol timers
 always run on wall time (see vehicle.py for why).
@@ -38,6 +44,31 @@ class FleetVehicle:
         self._port = port
         self._shared = shared
         self.down_until_s: float | None = None      # per-vehicle link drop (shared port)
+        self.inbox: list[bytes] = []
+        self.inbox_due_s: float | None = None
+        self.loop_period_s = vehicle.personality.main_loop_period_s
+        self.tlog = None
+        self._tlog_epoch_us = 0
+
+    def emit(self, datagrams: list[bytes], now_s: float) -> None:
+        """Send what the vehicle produced (and log it, timestamped with simulated time)."""
+        if not datagrams:
+            return
+        if self.tlog is not None:
+            t_us = self._tlog_epoch_us + int(self.vehicle.aircraft.time_s * 1e6)
+            for d in datagrams:
+                self.tlog.write(d, t_us)
+        if self.link_up(now_s):
+            self._port.send(datagrams, now_s)
+
+    def deliver(self, datagrams: list[bytes], now_s: float) -> None:
+        """Queue received datagrams; they are handled on the vehicle's next main-loop tick."""
+        if not datagrams or not self.link_up(now_s):
+            return
+        self.inbox.extend(datagrams)
+        if self.inbox_due_s is None:
+            p = self.loop_period_s
+            self.inbox_due_s = now_s if p <= 0 else (math.floor(now_s / p) + 1) * p
 
     @property
     def sysid(self) -> int:
@@ -107,7 +138,8 @@ class Fleet:
                  shared_port: bool = False, airborne: bool = False, start_alt_m: float = 100.0,
                  airspeed_mps: float = 22.0, max_bank_deg: float = 45.0, lockstep: bool = False,
                  seed: int = 0, physics_dt_s: float = 0.1, telemetry: bool = True,
-                 params: dict[str, float] | None = None, home_spacing_m: float = 0.0):
+                 params: dict[str, float] | None = None, home_spacing_m: float = 0.0,
+                 tlog_dir: str | Path | None = None):
         if not isinstance(count, int) or not 1 <= count <= 250:
             raise SimError(f"count: {count!r}; expected 1..250 vehicles")
         if not 1 <= sysid_base <= 256 - count:
@@ -157,6 +189,12 @@ class Fleet:
                 if intervals is not None:
                     cfg = replace(cfg, intervals_s={"HEARTBEAT": 1.0})
                 self.vehicles.append(FleetVehicle(self, Vehicle(cfg, now_s=now), port, shared_port))
+            if tlog_dir is not None:
+                from convoy_mav.formats.tlog import TlogWriter
+                epoch_us = int(time.time() * 1e6)
+                for fv in self.vehicles:
+                    fv.tlog = TlogWriter(Path(tlog_dir) / f"vehicle-{fv.sysid}.tlog")
+                    fv._tlog_epoch_us = epoch_us
         except BaseException:
             self._close_ports()
             raise
@@ -204,12 +242,14 @@ class Fleet:
         for p in self._ports:
             p.close()
         self._ports = []
+        for fv in self.vehicles:
+            if fv.tlog is not None:
+                fv.tlog.close()
+                fv.tlog = None
 
     def _advance_all(self, dt_s: float, now: float) -> None:
         for fv in self.vehicles:
-            out = fv.vehicle.advance(dt_s)
-            if out and fv.link_up(now):
-                fv._port.send(out, now)
+            fv.emit(fv.vehicle.advance(dt_s), now)
         self.sim_time_s += dt_s
 
     def _run(self) -> None:
@@ -259,23 +299,25 @@ class Fleet:
             d = p.next_due_s
             if d is not None:
                 wait = min(wait, max(0.0, d - now))
+        for fv in self.vehicles:
+            if fv.inbox_due_s is not None:
+                wait = min(wait, max(0.0, fv.inbox_due_s - now))
         return wait
 
     def _io(self, now: float) -> None:
         for p in self._ports:
             datagrams = p.read(now)
-            for fv in self.vehicles:
-                if fv._port is not p:
-                    continue
-                if not fv.link_up(now):
-                    continue
-                for d in datagrams:
-                    out = fv.vehicle.receive(d, now)
-                    if out:
-                        p.send(out, now)
-                if fv.vehicle.take_pending_reboot():
-                    p.flush(now)                      # the ACK leaves before the vehicle goes silent
-                    fv.vehicle.reboot(now)
-                out = fv.vehicle.poll(now)
-                if out:
-                    p.send(out, now)
+            if datagrams:
+                for fv in self.vehicles:
+                    if fv._port is p:
+                        fv.deliver(datagrams, now)
+        for fv in self.vehicles:
+            v = fv.vehicle
+            if fv.inbox_due_s is not None and now >= fv.inbox_due_s:
+                inbox, fv.inbox, fv.inbox_due_s = fv.inbox, [], None
+                for d in inbox:
+                    fv.emit(v.receive(d, now), now)
+                if v.take_pending_reboot():
+                    fv._port.flush(now)               # the ACK leaves before the vehicle goes silent
+                    v.reboot(now)
+            fv.emit(v.poll(now), now)

@@ -94,6 +94,7 @@ class Personality:
     cancel_ack_on_timeout: bool        # ACK OPERATION_CANCELLED when giving up (ArduPilot)
     float_frames_on_download: bool     # frame 6 comes back as 3, 5 as 0 (ArduPilot)
     max_items_default: int             # capacity (ArduPilot: storage, PX4: dataman)
+    main_loop_period_s: float = 0.0    # received messages are handled on this tick (0: at once)
     # wire-side parameters only; the flight model (aircraft.py) owns the flight parameters
     default_params: dict[str, float] = field(default_factory=dict)
 
@@ -182,6 +183,7 @@ ARDUPILOT = Personality(
     cancel_ack_on_timeout=True,
     float_frames_on_download=True,
     max_items_default=724,             # SITL: (storage - 4) / 15 bytes per command
+    main_loop_period_s=0.02,           # 50 Hz: one tick per exchange, measured on SITL
     default_params={"MIS_TOTAL": 724.0},
 )
 

@@ -241,3 +241,40 @@ def test_lockstep_time_only_moves_on_advance():
         assert [v.aircraft.time_s for v in fleet.vehicles] == t0
         fleet.advance(12.5)
         assert [v.aircraft.time_s - t for v, t in zip(fleet.vehicles, t0)] == pytest.approx([12.5, 12.5], abs=0.03)
+
+
+def test_ardupilot_handles_one_exchange_per_50_hz_tick():
+    """Measured on ArduPlane SITL: an n-item upload takes about (n+1) x 20 ms over loopback."""
+    items = [dict(command=16, frame=0)] + [dict(command=16, x=-353600000 + i, y=1491600000, z=50.0)
+                                           for i in range(1, 10)]
+    took = {}
+    for autopilot in ("ardupilot", "px4"):
+        with Fleet(count=1, autopilot=autopilot) as fleet, Gcs(fleet.endpoints[0]) as gcs:
+            assert gcs.wait_heartbeat(sysid=1) is not None
+            t0 = time.monotonic()
+            assert gcs.upload(1, items).type == 0
+            took[autopilot] = time.monotonic() - t0
+    assert 0.15 < took["ardupilot"] < 0.40, took          # 10 items: ~0.22 s on the real one
+    assert took["px4"] < took["ardupilot"] / 2, took
+
+
+def test_tlog_of_what_each_vehicle_sent_reads_back_with_pymavlink(tmp_path):
+    from pymavlink import mavutil
+
+    with Fleet(count=2, tlog_dir=tmp_path, airborne=True, speedup=5.0) as fleet, \
+            Gcs(fleet.endpoints[1]) as gcs:
+        assert gcs.wait_heartbeat(sysid=2) is not None
+        gcs.drain(1.0)
+    # a flight record: everything the vehicle put out, whether or not a GCS was listening
+    assert (tmp_path / "vehicle-1.tlog").stat().st_size > 0
+    log = mavutil.mavlink_connection(str(tmp_path / "vehicle-2.tlog"))
+    seen = {}
+    stamps = []
+    while (m := log.recv_match()) is not None:
+        seen[m.get_type()] = seen.get(m.get_type(), 0) + 1
+        if m.get_type() == "GLOBAL_POSITION_INT":
+            stamps.append((m._timestamp, m.time_boot_ms / 1000.0))
+    log.close()
+    assert seen.get("HEARTBEAT", 0) >= 1 and seen.get("GLOBAL_POSITION_INT", 0) >= 4
+    # record timestamps follow simulated time
+    assert stamps[-1][0] - stamps[0][0] == pytest.approx(stamps[-1][1] - stamps[0][1], abs=0.2)
