@@ -76,8 +76,10 @@ def plan_document(plan, fleet: Fleet, missions: dict[str, list[MissionItem]], se
         "timing": timing,
         "t0": "common mission start (form a) / reference of the release schedule (form b)",
         "t_join_s": round(fleet.t_join_s, 3), "t_entry_s": round(fleet.t_entry_s, 3),
-        "entry_spacing_s": round(plan.lap_s / max(1, len(plan.aircraft)), 3),
-        "lap_s": plan.lap_s,
+        "entry_spacing_s": round(fleet.lap_s / max(1, len(plan.aircraft)), 3),
+        "lap_s": round(fleet.lap_s, 4),          # as flown: true airspeed, ArduPlane's wider loiter
+        "plan_lap_s": plan.lap_s,
+        "eas2tas": round(fleet.options.eas2tas, 5),
         "warnings": list(fleet.warnings),
         "options": {k: _jsonable(getattr(fleet.options, k)) for k in fleet.options.__dataclass_fields__},
     }
@@ -94,8 +96,11 @@ def plan_document(plan, fleet: Fleet, missions: dict[str, list[MissionItem]], se
         ac["takeoff_heading_deg"] = round(f.takeoff_heading_deg, 2)
         ac["transit_alt_m"] = f.transit_alt_m
         ac["transit_layer"] = fleet.transit_layers[ap.index] if ap.index < len(fleet.transit_layers) else 0
-        ac["commanded_radius_m"] = f.circle_radius_m
-        ac["staging"] = {"center_lat_deg": sc_lat, "center_lon_deg": sc_lon, "radius_m": f.staging_radius_m,
+        ac["commanded_radius_m"] = f.circle_cmd_radius_m
+        ac["flown_radius_m"] = round(f.circle_radius_m, 2)
+        ac["true_airspeed_mps"] = round(f.airspeed_mps, 3)
+        ac["staging"] = {"center_lat_deg": sc_lat, "center_lon_deg": sc_lon, "radius_m": f.staging_cmd_radius_m,
+                         "flown_radius_m": round(f.staging_radius_m, 2),
                          "turns": f.hold_turns, "loiter_time_s": f.hold_time_s, "lap_s": round(f.staging_lap_s, 3),
                          "leg_m": round(f.leg_m, 2), "exit_error_bound_s": round(f.exit_error_bound_s, 3)}
         ac["timeline"] = {
@@ -121,11 +126,13 @@ def map_features(plan, fleet: Fleet) -> list[Feature]:
             seen.add(key)
             feats.append(Feature("Polygon", _ring(plan, ap.center_e_m, ap.center_n_m, f.circle_radius_m),
                                  {"name": f"circle {ap.name}" if plan.layout != "shared" else "protection circle",
-                                  "role": "circle", "radius_m": f.circle_radius_m, "direction": ap.direction,
+                                  "role": "circle", "radius_m": f.circle_cmd_radius_m,
+                                  "flown_radius_m": round(f.circle_radius_m, 2), "direction": ap.direction,
                                   "altitude_m": ap.altitude_m}))
         feats.append(Feature("Polygon", _ring(plan, *f.staging_center, f.staging_radius_m, 48),
                              {"name": f"{ap.name} staging", "role": "staging", "aircraft": ap.name,
-                              "radius_m": f.staging_radius_m, "altitude_m": f.transit_alt_m}))
+                              "radius_m": f.staging_cmd_radius_m, "flown_radius_m": round(f.staging_radius_m, 2),
+                              "altitude_m": f.transit_alt_m}))
         feats.append(Feature("Point", ((ap.entry_lon_deg, ap.entry_lat_deg),),
                              {"name": f"{ap.name} entry", "role": "entry", "aircraft": ap.name,
                               "first_entry_s": round(f.entry_times_s[0], 2) if f.entry_times_s else None}))

@@ -17,7 +17,7 @@ Two timing forms share one geometry and one timeline:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from convoy_mav.errors import MissionError
 from convoy_mav.geo import geodetic2enu
@@ -35,7 +35,7 @@ class Fleet:
     flights: tuple[tl.Flight, ...]
     t_join_s: float            # common join time, seconds after T0
     t_entry_s: float           # first entry of aircraft 0 (T_entry); aircraft i at + i*lap/N
-    lap_s: float
+    lap_s: float               # lap as flown (true airspeed, flown radius): entries lap_s/N apart
     separation: tl.Separation | None
     transit_layers: tuple[int, ...]
     options: tl.Options
@@ -64,9 +64,19 @@ def min_turn_radius_m(plan) -> float:
     return float(given) if given else float(plan.turn_radius_m)
 
 
+def eas2tas_isa(alt_amsl_m: float) -> float:
+    """True / equivalent airspeed in the ISA troposphere: sqrt(rho0 / rho), with
+    rho/rho0 = (T/T0)^(g/(L R) - 1), T = T0 - L h, T0 = 288.15 K, L = 0.0065 K/m."""
+    t = 288.15 - 0.0065 * max(0.0, min(alt_amsl_m, 11000.0))
+    return math.sqrt((288.15 / t) ** 4.2558797)
+
+
 def options_from_plan(plan, **overrides) -> tl.Options:
-    """Builder options from the plan's scenario (wind, separation, takeoff), then overrides."""
+    """Builder options from the plan's scenario (wind, separation, takeoff), the true-airspeed
+    factor at the flight altitude and, for ArduPilot, its loiter widening; then overrides."""
     sc = plan.scenario
+    alt_amsl = plan.launch_alt_amsl_m + max(ap.altitude_m for ap in plan.aircraft)
+    k = eas2tas_isa(alt_amsl)
     we, wn = wind_vector_mps(float(_get(sc, "wind.speed_mps", 0.0)), float(_get(sc, "wind.from_deg", 0.0)))
     kw = dict(
         takeoff=bool(_get(sc, "aircraft.takeoff", True)),
@@ -74,6 +84,8 @@ def options_from_plan(plan, **overrides) -> tl.Options:
         layer_step_m=float(_get(sc, "plan.layer_spacing_m", 0.0)) or None,
         wind_e_mps=we, wind_n_mps=wn,
         turn_radius_m=min_turn_radius_m(plan),
+        eas2tas=k,
+        ardupilot_radius_scale=k * k,
     )
     kw.update(overrides)
     return tl.Options(**kw)
@@ -122,6 +134,8 @@ def _flight_at(plan, ap, opts: tl.Options, t_join: float, transit_alt: float,
     if ap.radius_m < opts.turn_radius_m - 1e-6:
         raise MissionError(f"{ap.name} item NAV_LOITER_UNLIM: radius {ap.radius_m:.1f} m is below the "
                            f"aircraft's turn radius {opts.turn_radius_m:.1f} m; expected >= it")
+    scale = opts.ardupilot_radius_scale if ap.autopilot == "ardupilot" else 1.0
+    opts = replace(opts, radius_scale=scale)
     return tl.plan_flight(index=ap.index, name=ap.name, launch=_launch_enu(plan),
                           circle_center=(ap.center_e_m, ap.center_n_m),
                           circle_radius_m=_dialect(ap).commanded_radius_m(ap.radius_m),
@@ -131,10 +145,25 @@ def _flight_at(plan, ap, opts: tl.Options, t_join: float, transit_alt: float,
                           opts=opts, entries_after_s=entries_after_s)
 
 
-def _join_time(plan, m: int, lead_frac: float) -> tuple[float, float]:
-    """(t_J, T_entry) for cycle m: aircraft 0's first entry after joining is T_entry."""
-    lap = plan.lap_s
-    offs = [ap.entry_offset_s for ap in plan.aircraft]
+def flown_slots(plan, opts: tl.Options) -> tuple[list[float], float]:
+    """Each slot's first entry into the convoy disk after t = 0 and the lap, as the aircraft fly
+    them (true airspeed, flown radius, wind): the plan's entry_offset_s and lap_s with the
+    autopilots' own airspeed and radius behaviour. With r >= R there is no entry: 0."""
+    wind = (opts.wind_e_mps, opts.wind_n_mps)
+    offs, laps = [], []
+    for ap in plan.aircraft:
+        scale = opts.ardupilot_radius_scale if ap.autopilot == "ardupilot" else 1.0
+        tr = tl.circle_track((ap.center_e_m, ap.center_n_m), _dialect(ap).commanded_radius_m(ap.radius_m) * scale,
+                             _sign(ap.direction), ap.airspeed_mps * opts.eas2tas, wind)
+        e = tl.first_entries(tr, ap.phase_rad, 0.0, plan.sensor_radius_m, 1)
+        offs.append(e[0] if e else 0.0)
+        laps.append(tr.lap_s)
+    return offs, laps[0]
+
+
+def _join_time(offs: list[float], lap: float, m: int, lead_frac: float) -> tuple[float, float]:
+    """(t_J, T_entry) for cycle m: aircraft 0's first entry after joining is T_entry, and every
+    other aircraft's first entry follows in index order."""
     o0 = offs[0]
     rel = sorted((o - o0) % lap for o in offs)
     gap = lap - rel[-1] if len(rel) > 1 else lap       # window between the last and aircraft 0
@@ -154,11 +183,12 @@ def build_fleet(plan, opts: tl.Options | None = None) -> Fleet:
     # a time, and separation is judged once each is this far out.
     clear = opts.launch_clear_m if opts.launch_clear_m is not None else \
         2.0 * (opts.min_separation_m + max(ap.radius_m for ap in plan.aircraft))
+    offs, lap_f = flown_slots(plan, opts)
     # the earliest cycle in which every aircraft can reach its join point
     flights = None
     m0 = 0
     for m0 in range(0, 200):
-        t_join, t_entry = _join_time(plan, m0, opts.join_lead_frac)
+        t_join, t_entry = _join_time(offs, lap_f, m0, opts.join_lead_frac)
         if t_join <= 0:
             continue
         try:
@@ -172,7 +202,7 @@ def build_fleet(plan, opts: tl.Options | None = None) -> Fleet:
     # transit layers: greedy, in aircraft order, the lowest layer clearing every earlier aircraft.
     # A higher layer needs a longer climb; if it cannot make this join time, try a lap later.
     for m in range(m0, m0 + 4):
-        t_join, t_entry = _join_time(plan, m, opts.join_lead_frac)
+        t_join, t_entry = _join_time(offs, lap_f, m, opts.join_lead_frac)
         if m > m0:
             flights = [_flight(plan, ap, opts, t_join, ap.altitude_m) for ap in plan.aircraft]
         warnings: list[str] = []
@@ -209,10 +239,13 @@ def build_fleet(plan, opts: tl.Options | None = None) -> Fleet:
                    if ap.autopilot == "px4" else "")
             warnings.append(f"{f.name}: reaches its staging circle {f.climb_short_m:.0f} m below its "
                             f"transit altitude and climbs there{why}")
-        lap_c = tl.circle_track(f.circle_center, f.circle_radius_m, f.direction, f.airspeed_mps, wind).lap_s
-        if abs(lap_c - plan.lap_s) > 0.01 * plan.lap_s:
-            warnings.append(f"{f.name}: circle lap {lap_c:.1f} s differs from the plan's {plan.lap_s:.1f} s")
-    return Fleet(flights=tuple(flights), t_join_s=t_join, t_entry_s=t_entry, lap_s=plan.lap_s,
+    if abs(lap_f - plan.lap_s) > 0.01 * plan.lap_s:
+        f0 = flights[0]
+        warnings.append(f"flown lap {lap_f:.2f} s (true airspeed {f0.airspeed_mps:.1f} m/s, {plan.aircraft[0].autopilot} "
+                        f"loiter radius {f0.circle_radius_m:.1f} m) differs from the plan's {plan.lap_s:.2f} s: "
+                        f"entries {lap_f / len(plan.aircraft):.2f} s apart instead of "
+                        f"{plan.lap_s / len(plan.aircraft):.2f} s")
+    return Fleet(flights=tuple(flights), t_join_s=t_join, t_entry_s=t_entry, lap_s=lap_f,
                  separation=sep, transit_layers=tuple(layers), options=opts, warnings=tuple(warnings))
 
 

@@ -84,15 +84,15 @@ def build(plan, ap, f, opts, *, timing: str = "mission") -> tuple[list[MissionIt
     x, y = C.enu_to_e7(plan, *f.staging_center)
     if timing == "mission":
         where["staging"] = add(command=C.NAV_LOITER_TIME, frame=rel, param1=C.q(f.hold_time_s, 0.1),
-                               param2=1.0, param3=sign * f.staging_radius_m, param4=1.0,
+                               param2=1.0, param3=sign * f.staging_cmd_radius_m, param4=1.0,
                                x=x, y=y, z=C.q(f.transit_alt_m))
     else:
-        where["staging"] = add(command=C.NAV_LOITER_UNLIM, frame=rel, param3=sign * f.staging_radius_m,
+        where["staging"] = add(command=C.NAV_LOITER_UNLIM, frame=rel, param3=sign * f.staging_cmd_radius_m,
                                param4=NAN, x=x, y=y, z=C.q(f.transit_alt_m))
     x, y = C.enu_to_e7(plan, *f.join)
     where["join"] = add(command=C.NAV_WAYPOINT, frame=rel, param4=NAN, x=x, y=y, z=C.q(f.circle_alt_m))
     x, y = C.enu_to_e7(plan, *f.circle_center)
-    where["circle"] = add(command=C.NAV_LOITER_UNLIM, frame=rel, param3=sign * f.circle_radius_m,
+    where["circle"] = add(command=C.NAV_LOITER_UNLIM, frame=rel, param3=sign * f.circle_cmd_radius_m,
                           param4=NAN, x=x, y=y, z=C.q(f.circle_alt_m))
     if not items[0].current:
         raise MissionError(f"{ap.name}: first item must be current")

@@ -32,9 +32,12 @@ the arrival. Flown by the project's simulated ArduPlane/PX4 (L1 guidance, each a
 rules, sitl_tests/missions/test_timeline.py), first entries came within 0.03..2.3 s of this
 timeline (common start) and their spacing within 0.43 s of lap/N; with timed releases (form b)
 within 3.2 s, spacing within 1.9 s (the release finds the aircraft off E by its arrival error).
-ArduPlane also widens loiters with altitude (radius * EAS2TAS^2, plus a few metres of tracking
-offset): that changes the lap, equally for every aircraft on a shared circle, and is the
-planner's radius tolerance and the phase keeper's job, not modelled here.
+Both autopilots fly the commanded (equivalent) airspeed as true airspeed, EAS2TAS times faster
+at altitude, and ArduPlane widens every loiter by EAS2TAS^2 (AP_L1_Control loiter_radius()): the
+timeline flies those (Options.eas2tas, Options.radius_scale; build.options_from_plan sets them
+from ISA at the flight altitude). The lap grows or shrinks equally for every aircraft on a
+shared circle, so the spacing stays lap/N; the planner's radius tolerance covers the coverage
+side. ArduPlane's few metres of extra tracking offset (measured) are not modelled.
 
 Frame: ENU metres about the convoy, angles CCW from east (radians); times in seconds after T0.
 """
@@ -82,6 +85,9 @@ class Options:
     wind_e_mps: float = 0.0
     wind_n_mps: float = 0.0
     turn_radius_m: float = 0.0           # the aircraft's minimum turn radius (0: from the plan)
+    eas2tas: float = 1.0                 # true / equivalent airspeed at the flight altitude (ISA)
+    radius_scale: float = 1.0            # flown / commanded loiter radius of this aircraft
+    ardupilot_radius_scale: float = 1.0  # ArduPlane's: eas2tas^2 (build sets radius_scale from it)
 
 
 @dataclass(frozen=True)
@@ -102,18 +108,18 @@ class Flight:
     index: int
     name: str
     direction: int                  # +1 CCW, -1 CW (paper's sense)
-    airspeed_mps: float
+    airspeed_mps: float             # true airspeed flown (the commanded one times opts.eas2tas)
     circle_alt_m: float             # protection circle altitude, relative to home
     transit_alt_m: float            # staging and transit altitude (layer), relative to home
     launch: tuple[float, float]
     takeoff_point: tuple[float, float]
     arrive: tuple[float, float]     # A
     staging_center: tuple[float, float]
-    staging_radius_m: float
+    staging_radius_m: float         # as flown (commanded * opts.radius_scale)
     exit: tuple[float, float]       # E
     join: tuple[float, float]       # J
     circle_center: tuple[float, float]
-    circle_radius_m: float
+    circle_radius_m: float          # as flown
     leg_m: float
     hold_turns: int                 # k whole staging laps after arrival before the exit pass
     hold_time_s: float              # PX4 LOITER_TIME p1 (timer expires half a lap before E)
@@ -125,6 +131,8 @@ class Flight:
     entry_times_s: tuple[float, ...]  # first entries into the convoy disk after joining
     exit_error_bound_s: float       # ArduPlane's +-10 deg exit window effect on t_join
     climb_short_m: float = 0.0      # climb left for the staging circle (0: layer reached at A)
+    staging_cmd_radius_m: float = 0.0   # the radii to command (the flown ones are above)
+    circle_cmd_radius_m: float = 0.0
     events: tuple[Event, ...] = field(default=())
 
     @property
@@ -199,7 +207,7 @@ def representable_staging_radius_m(radius_m: float) -> float:
     return r
 
 
-def _circle_entries(track: CircleTrack, phi_join: float, t_join: float, r_m: float,
+def first_entries(track: CircleTrack, phi_join: float, t_join: float, r_m: float,
                     count: int) -> tuple[float, ...]:
     """Times (after t_join) at which the aircraft, flying `track` from phi_join, crosses into
     the convoy disk (radius r_m about the origin). Sampled at 0.05 deg then refined."""
@@ -247,7 +255,11 @@ def plan_flight(*, index: int, name: str, launch: tuple[float, float], circle_ce
     geometry reaches J at t_join_s with a safe exit arc.
     """
     wind = (opts.wind_e_mps, opts.wind_n_mps)
-    V = airspeed_mps
+    # Fly what the autopilot flies: the commanded (equivalent) airspeed is flown as true airspeed,
+    # and ArduPlane widens every loiter by EAS2TAS^2 (loiter_radius()); opts carries both.
+    V = airspeed_mps * opts.eas2tas
+    circle_cmd = circle_radius_m
+    circle_radius_m = circle_cmd * opts.radius_scale
     track = circle_track(tuple(circle_center), circle_radius_m, direction, V, wind)
     phi_j = track.angle_after(phase_rad, t_join_s)        # the slot's angle at t_J
     J = track.point(phi_j)
@@ -255,7 +267,8 @@ def plan_flight(*, index: int, name: str, launch: tuple[float, float], circle_ce
     nx, ny = _left_normal(tx, ty)
     if direction < 0:
         nx, ny = -nx, -ny                                  # centre side of a CW turn is the right
-    R_s = representable_staging_radius_m(max(circle_radius_m, opts.turn_radius_m))
+    R_s_cmd = representable_staging_radius_m(max(circle_cmd, opts.turn_radius_m))
+    R_s = R_s_cmd * opts.radius_scale
     staging_track0 = CircleTrack(0.0, 0.0, R_s, direction, V, *wind)
     lap_s = staging_track0.lap_s
     climb_t = max(0.0, (transit_alt_m - opts.takeoff_alt_m)) / opts.climb_rate_mps
@@ -336,7 +349,7 @@ def plan_flight(*, index: int, name: str, launch: tuple[float, float], circle_ce
     t_join = t_exit + g["t_leg"]
     hold_time = max(0.0, round(t_exit - g["t_arr"] - 0.5 * lap_s, 1))
     t_from = t_join if entries_after_s is None else max(t_join, entries_after_s)
-    entries = _circle_entries(track, track.angle_after(phi_j, t_from - t_join), t_from, r_m, n_entries)
+    entries = first_entries(track, track.angle_after(phi_j, t_from - t_join), t_from, r_m, n_entries)
     # ArduPlane may leave up to 10 deg (course) before E; the path change is second order:
     # arc a*R_s replaced by a chord, plus the leg's cos error -> bound on the time saved.
     a = EXIT_WINDOW_RAD
@@ -357,7 +370,7 @@ def plan_flight(*, index: int, name: str, launch: tuple[float, float], circle_ce
                   leg_m=leg, hold_turns=k, hold_time_s=hold_time, staging_lap_s=lap_s,
                   t_takeoff_done_s=g["t_to"], t_arrive_s=g["t_arr"], t_exit_s=t_exit,
                   t_join_s=t_join, entry_times_s=entries, exit_error_bound_s=exit_err,
-                  climb_short_m=g["short"],
+                  climb_short_m=g["short"], staging_cmd_radius_m=R_s_cmd, circle_cmd_radius_m=circle_cmd,
                   events=tuple(ev))
 
 
