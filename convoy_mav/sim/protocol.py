@@ -414,9 +414,20 @@ class MissionServer:
         return [item_message(self.read(seq, mtype), src, legacy=legacy, current=cur)]
 
     def _on_ack(self, msg, src, now_s):
+        """A GCS's MISSION_ACK. PX4: ends a download, and cancels an upload (OPERATION_CANCELLED,
+        old mission kept) or flips between REQUEST_INT and REQUEST (UNSUPPORTED). ArduPilot has
+        no cancel: an upload it is receiving just runs into its 8 s timeout."""
         tr = self.transfer
-        if tr is not None and tr.kind == "download" and src == tr.partner:
-            self.transfer = None                          # PX4: download finished
+        if tr is None or src != tr.partner or self.p.name != "px4":
+            return []
+        if tr.kind == "download":
+            self.transfer = None
+        elif msg.type == mavlink.MAV_MISSION_OPERATION_CANCELLED:
+            self.transfer = None
+        elif msg.type == mavlink.MAV_MISSION_UNSUPPORTED:
+            tr.int_mode = not tr.int_mode
+            tr.last_request_s = now_s
+            return [self._request(tr)]
         return []
 
     # -- clear -----------------------------------------------------------------------------

@@ -358,3 +358,28 @@ def test_nan_params_rejected_where_ardupilot_rejects_them():
     s.handle(item(0, p4=math.nan), 0.0)               # NAV_WAYPOINT p4 may be NaN
     out = s.handle(item(1, 17, p3=math.nan), 0.0)
     assert acks(out) == [mavlink.MAV_MISSION_INVALID_PARAM3] and not s.busy
+
+
+def test_gcs_cancel_stops_a_px4_upload_but_not_an_ardupilot_one():
+    cancel = msg(mavlink.MAVLink_mission_ack_message(1, 1, mavlink.MAV_MISSION_OPERATION_CANCELLED, 0))
+    s = server(PX4)
+    upload(s, mission(3))
+    old = list(s.store[0])
+    s.handle(count(5), 1.0)
+    s.handle(item(0, 17), 1.0)
+    assert s.handle(cancel, 1.1) == [] and not s.busy
+    assert s.store[0] == old and s.tick(2.0) == []          # no more requests
+    s = server(ARDUPILOT)
+    s.handle(count(5), 1.0)
+    s.handle(item(0), 1.0)
+    s.handle(cancel, 1.1)
+    assert s.busy                                           # ArduPilot has no explicit cancel
+    assert types(s.tick(2.2)) == ["MISSION_REQUEST"]
+    assert acks(s.tick(9.2)) == [mavlink.MAV_MISSION_OPERATION_CANCELLED]
+
+
+def test_px4_switches_to_legacy_request_when_the_gcs_says_unsupported():
+    s = server(PX4)
+    s.handle(count(2), 0.0)
+    out = s.handle(msg(mavlink.MAVLink_mission_ack_message(1, 1, mavlink.MAV_MISSION_UNSUPPORTED, 0)), 0.1)
+    assert types(out) == ["MISSION_REQUEST"] and out[0].seq == 0

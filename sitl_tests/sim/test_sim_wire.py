@@ -278,3 +278,31 @@ def test_tlog_of_what_each_vehicle_sent_reads_back_with_pymavlink(tmp_path):
     assert seen.get("HEARTBEAT", 0) >= 1 and seen.get("GLOBAL_POSITION_INT", 0) >= 4
     # record timestamps follow simulated time
     assert stamps[-1][0] - stamps[0][0] == pytest.approx(stamps[-1][1] - stamps[0][1], abs=0.2)
+
+
+@pytest.mark.parametrize("autopilot", ["ardupilot", "px4"])
+def test_mission_progress_reported_with_item_reached_and_mission_current(autopilot):
+    lat, lon, _ = CMAC
+    x, y = int(round(lat * 1e7)), int(round(lon * 1e7))
+    items = [dict(command=16, frame=0, x=x, y=y)] if autopilot == "ardupilot" else []
+    first = len(items)
+    items += [dict(command=22, frame=6, param1=10.0, x=x if autopilot == "px4" else 0,
+                   y=y if autopilot == "px4" else 0, z=40.0),
+              dict(command=16, frame=6, x=x + 40000, y=y, z=60.0),        # ~445 m north
+              dict(command=17, frame=6, param3=120.0, x=x + 40000, y=y + 30000, z=60.0)]
+    with Fleet(count=1, autopilot=autopilot, speedup=25.0) as fleet, Gcs(fleet.endpoints[0]) as gcs:
+        assert gcs.wait_heartbeat(sysid=1) is not None
+        assert gcs.upload(1, items).type == 0
+        assert gcs.command_long(1, 400, 1).result == 0
+        assert gcs.command_long(1, 300, 0, 0).result == 0
+        reached, current = [], []
+        end = time.monotonic() + 20.0
+        while time.monotonic() < end and not (first + 1 in reached and first + 2 in current):
+            m = gcs.recv(["MISSION_ITEM_REACHED", "MISSION_CURRENT"], timeout=1.0, sysid=1)
+            if m is None:
+                continue
+            (reached if m.get_type() == "MISSION_ITEM_REACHED" else current).append(m.seq)
+        assert reached[:1] == [first] and first + 1 in reached, reached   # take-off, then the waypoint
+        assert {first, first + 1, first + 2} <= set(current)
+        total = gcs.recv("MISSION_CURRENT", sysid=1).total
+        assert total == 3                              # ArduPilot's total excludes its home slot
