@@ -71,12 +71,21 @@ def eas2tas_isa(alt_amsl_m: float) -> float:
     return math.sqrt((288.15 / t) ** 4.2558797)
 
 
-def options_from_plan(plan, **overrides) -> tl.Options:
+def eas2tas_at(alt_amsl_m: float, air_temp_c: float) -> float:
+    """True / equivalent airspeed in air of ISA pressure at alt_amsl_m but temperature air_temp_c:
+    sqrt(rho0 / rho), rho = p / (R T), p = 101325 (1 - 2.25577e-5 h)^5.25588 Pa."""
+    p = 101325.0 * (1.0 - 2.25577e-5 * alt_amsl_m) ** 5.25588
+    return math.sqrt(1.225 / (p / (287.053 * (air_temp_c + 273.15))))
+
+
+def options_from_plan(plan, *, air_temp_c: float | None = None, **overrides) -> tl.Options:
     """Builder options from the plan's scenario (wind, separation, takeoff), the true-airspeed
-    factor at the flight altitude and, for ArduPilot, its loiter widening; then overrides."""
+    factor at the flight altitude (ISA, or ISA pressure at air_temp_c when the temperature is
+    known) and ArduPlane's loiter widening (its own ISA estimate squared); then overrides."""
     sc = plan.scenario
     alt_amsl = plan.launch_alt_amsl_m + max(ap.altitude_m for ap in plan.aircraft)
-    k = eas2tas_isa(alt_amsl)
+    k_isa = eas2tas_isa(alt_amsl)
+    k = k_isa if air_temp_c is None else eas2tas_at(alt_amsl, air_temp_c)
     we, wn = wind_vector_mps(float(_get(sc, "wind.speed_mps", 0.0)), float(_get(sc, "wind.from_deg", 0.0)))
     kw = dict(
         takeoff=bool(_get(sc, "aircraft.takeoff", True)),
@@ -85,7 +94,7 @@ def options_from_plan(plan, **overrides) -> tl.Options:
         wind_e_mps=we, wind_n_mps=wn,
         turn_radius_m=min_turn_radius_m(plan),
         eas2tas=k,
-        ardupilot_radius_scale=k * k,
+        ardupilot_radius_scale=k_isa * k_isa,
     )
     kw.update(overrides)
     return tl.Options(**kw)

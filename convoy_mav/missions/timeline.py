@@ -28,10 +28,14 @@ Error bound. The hold itself adds only the ArduPlane exit window (course within 
 bearing to J: leaving up to 10 deg before E shortens the path by R_s*(a - sin a) + ..., about
 0.01 s for R_s = 114 m; `Flight.exit_error_bound_s`). What the hold cannot remove is error made
 before it (takeoff run and climb, the capture of the staging circle), since the exit is tied to
-the arrival. Flown by the project's simulated ArduPlane/PX4 (L1 guidance, each autopilot's exit
-rules, sitl_tests/missions/test_timeline.py), first entries came within 0.03..2.3 s of this
-timeline (common start) and their spacing within 0.43 s of lap/N; with timed releases (form b)
-within 3.2 s, spacing within 1.9 s (the release finds the aircraft off E by its arrival error).
+the arrival. Flown by the project's simulated ArduPlane/PX4 at the field elevation (L1
+guidance, each autopilot's exit rules, SITL-like air at 30 degC planned for with
+options_from_plan(air_temp_c=30); sitl_tests/missions/test_timeline.py), first entries came
+2.0..2.6 s after this timeline in still air (-0.1..+1.3 s in 7 m/s wind) with the spacing within
+0.10..0.36 s of lap/N (1.2 s in wind); with timed releases (form b) 3.8..5.9 s late, spacing
+within 0.3..0.6 s (2.6 s in wind: the release meets an aircraft that is off E by its arrival
+error). The common offset comes from the takeoff model (the simulated climb is faster) and
+ArduPlane's ~2 m of loiter tracking offset; the phase keeper absorbs it after joining.
 Both autopilots fly the commanded (equivalent) airspeed as true airspeed, EAS2TAS times faster
 at altitude, and ArduPlane widens every loiter by EAS2TAS^2 (AP_L1_Control loiter_radius()): the
 timeline flies those (Options.eas2tas, Options.radius_scale; build.options_from_plan sets them

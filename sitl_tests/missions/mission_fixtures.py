@@ -35,16 +35,17 @@ def plan_for(name: str):
     return _PLANS[name]
 
 
-def built(name: str, timing: str = "mission"):
-    """(plan, fleet, missions, seqs) for a bundled scenario, cached for the session."""
-    from convoy_mav.missions.build import build_fleet, build_missions
+def built(name: str, timing: str = "mission", air_temp_c: float | None = None):
+    """(plan, fleet, missions, seqs) for a bundled scenario, cached for the session.
+    air_temp_c: plan for air of that temperature (default ISA)."""
+    from convoy_mav.missions.build import build_fleet, build_missions, options_from_plan
 
-    key = (name, timing)
+    key = (name, timing, air_temp_c)
     if key not in _BUILT:
         plan = plan_for(name)
-        fleet_key = (name, "fleet")
+        fleet_key = (name, "fleet", air_temp_c)
         if fleet_key not in _BUILT:
-            _BUILT[fleet_key] = build_fleet(plan)
+            _BUILT[fleet_key] = build_fleet(plan, options_from_plan(plan, air_temp_c=air_temp_c))
         fleet, missions, seqs = build_missions(plan, timing=timing, fleet=_BUILT[fleet_key])
         _BUILT[key] = (plan, fleet, missions, seqs)
     return _BUILT[key]

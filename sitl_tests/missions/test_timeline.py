@@ -172,7 +172,10 @@ def _fly(plan, ap, f, items, seqs, timing, t_end):
 @pytest.mark.parametrize("name", SCEN)
 @pytest.mark.parametrize("timing", ["mission", "release"])
 def test_simulated_autopilots_fly_the_timeline(name, timing):
-    plan, fleet, missions, seqs = built(name, timing)
+    from convoy_mav.sim.kinematics import AirframeLimits
+
+    # the simulated air is warmer than ISA (as ArduPilot SITL's): plan for the same air
+    plan, fleet, missions, seqs = built(name, timing, air_temp_c=AirframeLimits().air_temp_c)
     t_end = max(f.entry_times_s[0] for f in fleet.flights) + plan.lap_s + 5
     firsts = []
     for ap, f in zip(plan.aircraft, fleet.flights):
