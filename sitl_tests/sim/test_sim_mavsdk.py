@@ -1,8 +1,11 @@
 """MAVSDK 4.x (a real third-party ground station) uploads, downloads, arms and starts a mission
-on a fake vehicle, which then takes off and flies it."""
+on a fake vehicle, which then takes off and flies it; the NAV_LOITER_UNLIM it ends in is measured
+from MAVSDK's own position telemetry (radius and direction)."""
 
 from __future__ import annotations
 
+import math
+import threading
 import time
 from contextlib import contextmanager
 
@@ -10,8 +13,10 @@ import pytest
 from mavsdk import ComponentType, Configuration, Mavsdk
 from mavsdk.plugins.action import Action
 from mavsdk.plugins.mission_raw import MissionItem, MissionRaw
+from mavsdk.plugins.telemetry import Telemetry
 from sim_helpers import CMAC
 
+from convoy_mav import geo
 from convoy_mav.sim.fleet import Fleet
 
 pytestmark = pytest.mark.timeout(60)
@@ -40,9 +45,9 @@ def _items(autopilot: str, lat: float, lon: float) -> list[MissionItem]:
 
 
 @pytest.mark.parametrize("autopilot", ["ardupilot", "px4"])
-def test_mavsdk_uploads_downloads_arms_and_starts(autopilot):
+def test_mavsdk_uploads_downloads_arms_starts_and_the_loiter_is_flown(autopilot):
     lat, lon, _ = CMAC
-    with Fleet(count=1, autopilot=autopilot, speedup=20.0) as fleet, mavsdk_gcs(fleet.ports[0]) as m:
+    with Fleet(count=1, autopilot=autopilot, speedup=40.0) as fleet, mavsdk_gcs(fleet.ports[0]) as m:
         system = m.first_autopilot(10.0)
         assert system is not None
         mr = MissionRaw(system)
@@ -56,13 +61,36 @@ def test_mavsdk_uploads_downloads_arms_and_starts(autopilot):
             assert (got[0].x, got[0].y) == (round(lat * 1e7), round(lon * 1e7))   # its home
         else:
             assert [i.frame for i in got] == [6, 6]
-        Action(system).arm()
-        assert fleet.vehicles[0].aircraft.armed
-        mr.start_mission()
+        telemetry = Telemetry(system)
+        telemetry.set_rate_position(10.0)                      # SET_MESSAGE_INTERVAL on the wire
         a = fleet.vehicles[0].aircraft
+        samples, lock = [], threading.Lock()
+
+        def on_position(p, _ud):
+            with lock:                                         # sim clock only to pick the window
+                samples.append((a.time_s, p.latitude_deg, p.longitude_deg, p.relative_altitude_m))
+
+        telemetry.subscribe_position(on_position)
+        Action(system).arm()
+        assert a.armed
+        mr.start_mission()
         assert a.mode == "AUTO"
-        loiter_seq = len(items) - 1
-        end = time.monotonic() + 20.0
-        while time.monotonic() < end and not (a.current_seq == loiter_seq and a.relative_alt_m > 60):
-            time.sleep(0.2)
-        assert a.current_seq == loiter_seq and a.relative_alt_m > 60, (a.current_seq, a.relative_alt_m)
+        end = time.monotonic() + 30.0
+        while time.monotonic() < end and a.time_s < 330.0:
+            time.sleep(0.1)
+        with lock:
+            late = [s for s in samples if s[0] >= 200.0]
+        assert a.current_seq == len(items) - 1 and len(late) > 20, (a.current_seq, len(late))
+        c = items[-1]
+        pts = [geo.geodetic2enu(la, lo, 0.0, c.x / 1e7, c.y / 1e7, 0.0)[:2] for _, la, lo, _ in late]
+        radii = [math.hypot(e, n) for e, n in pts]
+        mean_r = sum(radii) / len(radii)
+        turn = sum(math.remainder(math.atan2(n2, e2) - math.atan2(n1, e1), math.tau)
+                   for (e1, n1), (e2, n2) in zip(pts, pts[1:]))
+        assert turn > 0                                        # p3 < 0: counter-clockwise
+        assert all(abs(s[3] - 80.0) < 3.0 for s in late)
+        if autopilot == "px4":
+            assert mean_r == pytest.approx(140.0, rel=0.03)    # PX4 holds the commanded radius
+        else:                                                  # ArduPlane flies wider (test_sim_loiter)
+            assert mean_r == pytest.approx(a.expected_loiter_radius_m(140.0), rel=0.02)
+            assert mean_r > 143.0
