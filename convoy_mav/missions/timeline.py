@@ -275,7 +275,6 @@ def plan_flight(*, index: int, name: str, launch: tuple[float, float], circle_ce
     R_s = R_s_cmd * opts.radius_scale
     staging_track0 = CircleTrack(0.0, 0.0, R_s, direction, V, *wind)
     lap_s = staging_track0.lap_s
-    climb_t = max(0.0, (transit_alt_m - opts.takeoff_alt_m)) / opts.climb_rate_mps
     to_t = opts.takeoff_alt_m / opts.climb_rate_mps if opts.takeoff else 0.0
 
     def layout(leg: float):
@@ -354,6 +353,8 @@ def plan_flight(*, index: int, name: str, launch: tuple[float, float], circle_ce
     hold_time = max(0.0, round(t_exit - g["t_arr"] - 0.5 * lap_s, 1))
     t_from = t_join if entries_after_s is None else max(t_join, entries_after_s)
     entries = first_entries(track, track.angle_after(phi_j, t_from - t_join), t_from, r_m, n_entries)
+    if not entries and math.hypot(*circle_center) + circle_radius_m <= r_m:
+        entries = (t_from,)          # r >= R: the whole circle is inside the disk, covering from here
     # ArduPlane may leave up to 10 deg (course) before E; the path change is second order:
     # arc a*R_s replaced by a chord, plus the leg's cos error -> bound on the time saved.
     a = EXIT_WINDOW_RAD
