@@ -46,6 +46,16 @@ _MSG_IDS = {"HEARTBEAT": 0, "SYS_STATUS": 1, "SYSTEM_TIME": 2, "GPS_RAW_INT": 24
             "AUTOPILOT_VERSION": 148, "HOME_POSITION": 242, "EXTENDED_SYS_STATE": 245}
 _NAMES_BY_ID = {v: k for k, v in _MSG_IDS.items()}
 
+# MAV_DATA_STREAM groups (ArduPilot's SRx_ stream contents, the messages we send)
+_STREAMS = {
+    mavlink.MAV_DATA_STREAM_EXTENDED_STATUS: ("SYS_STATUS", "GPS_RAW_INT", "MISSION_CURRENT"),
+    mavlink.MAV_DATA_STREAM_POSITION: ("GLOBAL_POSITION_INT",),
+    mavlink.MAV_DATA_STREAM_EXTRA1: ("ATTITUDE",),
+    mavlink.MAV_DATA_STREAM_EXTRA2: ("VFR_HUD",),
+    mavlink.MAV_DATA_STREAM_EXTRA3: ("SYSTEM_TIME",),
+}
+_STREAMS[mavlink.MAV_DATA_STREAM_ALL] = tuple(n for names in _STREAMS.values() for n in names)
+
 _CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
                  | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY
                  | mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
@@ -476,10 +486,24 @@ class Vehicle:
             self.aircraft.params[pid] = float(msg.param_value)
             self._save_state()
             return [self._param_value(sorted(self.params).index(pid))]
+        if t == "REQUEST_DATA_STREAM":
+            return self._data_stream(msg.req_stream_id, msg.req_message_rate, msg.start_stop)
         if t == "TIMESYNC":
             if msg.tc1 == 0:
                 return [mavlink.MAVLink_timesync_message(int(time.monotonic_ns()), msg.ts1)]
             return []
+        return []
+
+    def _data_stream(self, stream_id: int, rate_hz: int, start: int) -> list:
+        """Legacy REQUEST_DATA_STREAM (MAVProxy sends it; ArduPilot honours it as SRx_* rates)."""
+        names = _STREAMS.get(stream_id)
+        if names is None:
+            return []
+        for name in names:
+            if not start or rate_hz <= 0:
+                self._intervals[name] = 0.0
+            else:
+                self._intervals[name] = max(1.0 / rate_hz, 0.02)
         return []
 
     def _param_value(self, index: int):

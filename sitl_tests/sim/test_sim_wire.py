@@ -306,3 +306,15 @@ def test_mission_progress_reported_with_item_reached_and_mission_current(autopil
         assert {first, first + 1, first + 2} <= set(current)
         total = gcs.recv("MISSION_CURRENT", sysid=1).total
         assert total == 3                              # ArduPilot's total excludes its home slot
+
+
+
+def test_request_data_stream_sets_legacy_stream_rates():
+    with Fleet(count=1, airborne=True) as fleet, Gcs(fleet.endpoints[0]) as gcs:
+        assert gcs.wait_heartbeat(sysid=1) is not None
+        gcs.mav.request_data_stream_send(1, 1, mavlink.MAV_DATA_STREAM_ALL, 2, 1)     # 2 Hz, as MAVProxy
+        gcs.mav.request_data_stream_send(1, 1, mavlink.MAV_DATA_STREAM_EXTRA1, 0, 0)  # ATTITUDE off
+        gcs.drain(0.5)
+        msgs = gcs.drain(2.0)
+        n = {k: sum(1 for m in msgs if m.get_type() == k) for k in ("GLOBAL_POSITION_INT", "ATTITUDE")}
+        assert 3 <= n["GLOBAL_POSITION_INT"] <= 5 and n["ATTITUDE"] == 0, n
