@@ -9,8 +9,6 @@ import time
 from contextlib import contextmanager
 from pathlib import Path
 
-import pytest
-
 REPO = Path(__file__).resolve().parents[2]
 SCENARIOS = REPO / "missions"
 GOLDEN = REPO / "missions" / "examples"
