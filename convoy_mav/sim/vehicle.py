@@ -206,7 +206,6 @@ class Vehicle:
         self._intervals = dict(cfg.intervals_s)
         self._next_due = {name: now_s for name in self._intervals}
         self._reached_repeats: list[int] = []      # PX4 repeats MISSION_ITEM_REACHED
-        self._last_current = self.aircraft.current_seq
         self._boot_messages = [statustext(6, "ArduPlane V4.6.0 (fake convoy-mav)" if self.personality.name == "ardupilot"
                                           else "PX4 v1.15.0 (fake convoy-mav)")]
 

@@ -11,7 +11,6 @@ sitl_tests/sim_air checks those.)
 
 from __future__ import annotations
 
-import math
 import time
 
 import numpy as np
@@ -60,7 +59,7 @@ class _Flight:
         assert self.gcs.command_long(1, 511, 33, 20_000).result == mavlink.MAV_RESULT_ACCEPTED
 
     def poll(self):
-        lat0, lon0, _ = self.centre[0], self.centre[1], None
+        lat0, lon0 = self.centre
         while True:
             m = self.gcs.conn.recv_match(type="GLOBAL_POSITION_INT", blocking=False)
             if m is None:
