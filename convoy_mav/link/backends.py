@@ -23,6 +23,7 @@ from convoy_mav.link.protocol import MissionClient, Progress, Timeouts, UploadRe
 from convoy_mav.missions.items import MissionItem
 
 BACKENDS = ("pymavlink", "mavsdk")
+DOWNLOAD_WINDOW_ARDUPILOT = 8
 MAV_CMD_GET_HOME_POSITION = 410
 MSG_ID_HOME_POSITION = 242
 
@@ -35,7 +36,9 @@ class PymavlinkVehicle:
         self.info = info
         self.sysid = info.sysid
         self.autopilot = info.autopilot
-        self.client = MissionClient(link, info.sysid, info.compid, timeouts)
+        # ArduPilot serves download requests independently: ask several items ahead
+        window = DOWNLOAD_WINDOW_ARDUPILOT if info.autopilot == MAV_AUTOPILOT_ARDUPILOTMEGA else 1
+        self.client = MissionClient(link, info.sysid, info.compid, timeouts, window=window)
 
     @property
     def where(self) -> str:
@@ -252,6 +255,12 @@ class MavsdkBackend:
             raise VehicleNotFoundError(f"no HEARTBEAT from sysid {', '.join(map(str, missing))} within "
                                        f"{timeout_s:g} s on {self.where} (MAVSDK heard: "
                                        f"{', '.join(map(str, sorted(systems))) or 'none'})")
+        # MAVSDK reports UNKNOWN, then GENERIC, for a moment after a system appears before it
+        # settles on ARDUPILOT/PX4; until then it ignores an ArduPilot's legacy MISSION_REQUESTs
+        settle = min(deadline, time.monotonic() + 3.0)
+        while time.monotonic() < settle and any(
+                systems[s].autopilot_type().name in ("UNKNOWN", "GENERIC") for s in want):
+            time.sleep(0.05)
         out = {}
         for s in want:
             if s not in self._vehicles:

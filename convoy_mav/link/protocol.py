@@ -1,18 +1,28 @@
 """The ground side of the MAVLink mission protocol (DG `services/mission.md`) over a `Link`.
 
 Choices (stated, configurable in `Timeouts`):
-- Upload: MISSION_COUNT is resent every `count_timeout_s` (1.5 s, the DG default) until the first
-  request. After that the vehicle drives the transfer and re-requests by itself (ArduPilot ~1 s,
-  PX4 250 ms); if nothing arrives for `item_timeout_s` (0.5 s) we re-send the last requested item
-  to speed up recovery from a lost item. Both MISSION_REQUEST (ArduPilot) and MISSION_REQUEST_INT
-  are answered with MISSION_ITEM_INT. A request for an older seq than the newest requested is a
-  stale or reordered duplicate and ignored; a repeat of the newest within `dup_window_s` is a
-  network duplicate and ignored (real re-requests come >= 250 ms apart).
+- Upload: MISSION_COUNT is resent every `count_timeout_s` (0.6 s; the DG default is 1.5 s, but
+  then every lost COUNT costs 1.5 s) until the first request. After that the vehicle drives the
+  transfer and re-requests by itself (ArduPilot ~1 s, PX4 250 ms); if nothing arrives for the
+  retransmission timeout we re-send the last requested item (in case it was lost) and send the
+  next one unasked (in case the request for it was lost: a vehicle takes the item it expects
+  whether or not its request got through, and ignores or NACKs any other), which on a lossy link
+  saves most of the vehicle's own re-request time. After the last item the ACK is awaited through
+  the same retries; if it never comes, the verifying download decides. Both MISSION_REQUEST
+  (ArduPilot) and MISSION_REQUEST_INT are answered with MISSION_ITEM_INT. A request for an older
+  seq than the newest requested is a stale or reordered duplicate and ignored; a repeat of the
+  newest within `dup_window_s` is a network duplicate and ignored (real re-requests come
+  >= 250 ms apart).
 - MISSION_ACK INVALID_SEQUENCE during an upload is not fatal (ArduPilot keeps the transfer open);
   any other non-ACCEPTED ACK raises MissionAckError with its code. An ACCEPTED before every item
   was requested is a stale ACK and ignored.
-- Download: MISSION_REQUEST_LIST, then MISSION_REQUEST_INT per item, `item_timeout_s` (0.25 s,
-  the DG's plan-item value) with `retries` retries each; MISSION_ITEM answers are accepted and
+- Retransmission timeouts adapt to the link: 4 x the smoothed measured exchange time (Karn's
+  rule), between 80 ms and the ceilings above (0.3 s upload, 0.25 s download, the DG's plan-item
+  value), so a 20 ms loopback ArduPilot is nudged after 80 ms and a slow radio is not flooded.
+  An item is given up after `retries` tries AND `patience_s` (5 s) without progress, so a link
+  drop shorter than that is ridden out.
+- Download: MISSION_REQUEST_LIST, then MISSION_REQUEST_INT per item (several outstanding at once
+  for ArduPilot, one at a time for others, see `window`); MISSION_ITEM answers are accepted and
   converted; the final MISSION_ACK is sent three times, since a lost one only delays the vehicle.
 - `retries` (default 10) is more than the DG's 5 because convoy-mav is expected to survive 30 %
   loss each way, where one exchange fails half the time: 11 tries fail together with p ~ 5e-4.
@@ -42,11 +52,12 @@ Progress = Callable[[int, int], None]     # (items done, items total)
 
 @dataclass(frozen=True)
 class Timeouts:
-    count_timeout_s: float = 1.5       # MISSION_COUNT / REQUEST_LIST / CLEAR_ALL answer
-    item_timeout_s: float = 0.5        # upload: silence before we nudge with the last item
+    count_timeout_s: float = 0.6       # MISSION_COUNT / REQUEST_LIST / CLEAR_ALL answer
+    item_timeout_s: float = 0.3        # upload: silence before we resend (and send ahead)
     download_item_timeout_s: float = 0.25
-    final_ack_timeout_s: float = 2.5   # upload: after the last item, wait this long for the ACK
     retries: int = 10
+    patience_s: float = 5.0            # ... and give up on an item only after this long without
+                                       # progress (below ArduPilot's 8 s abandon)
     dup_window_s: float = 0.1
     command_timeout_s: float = 1.0
 
@@ -57,6 +68,24 @@ class UploadResult:
     acked: bool            # False: the final MISSION_ACK never came (verify by download decides)
     resent_items: int
     elapsed_s: float
+
+
+class _Rto:
+    """Retransmission timeout from measured exchange times (as TCP does, Karn's rule: only
+    exchanges without a resend are sampled): min(ceiling, max(floor, 4 x smoothed RTT))."""
+
+    def __init__(self, ceiling_s: float, floor_s: float = 0.08):
+        self.ceiling_s, self.floor_s = ceiling_s, floor_s
+        self.srtt: float | None = None
+
+    def sample(self, rtt_s: float) -> None:
+        self.srtt = rtt_s if self.srtt is None else 0.8 * self.srtt + 0.2 * rtt_s
+
+    @property
+    def timeout_s(self) -> float:
+        if self.srtt is None:
+            return self.ceiling_s
+        return min(self.ceiling_s, max(self.floor_s, 4.0 * self.srtt))
 
 
 def _item_from_msg(msg) -> MissionItem:
@@ -76,11 +105,13 @@ class MissionClient:
 
     backend = "pymavlink"
 
-    def __init__(self, link: Link, sysid: int, compid: int = 1, timeouts: Timeouts = Timeouts()):
+    def __init__(self, link: Link, sysid: int, compid: int = 1, timeouts: Timeouts = Timeouts(),
+                 window: int = 1):
         self.link = link
         self.sysid = sysid
         self.compid = compid
         self.t = timeouts
+        self.window = max(1, window)
 
     # -- upload -----------------------------------------------------------------------------
     def upload(self, items: list[MissionItem], progress: Progress | None = None,
@@ -95,44 +126,49 @@ class MissionClient:
         with self.link.subscribe(self.sysid, self.compid, types) as inbox:
             send_count = lambda mav: mav.mission_count_send(self.sysid, self.compid, n, mission_type)  # noqa: E731
             self.link.send(send_count)
-            newest = -1                 # newest seq requested
+            newest = -1                 # newest seq the vehicle requested
+            sent_max = -1               # highest seq we sent
             answered_at = 0.0
             tries = 0
             resent = 0
             denied = None
             last_progress = time.monotonic()
+            progress_at = last_progress      # last time the transfer moved forward
+            rto = _Rto(self.t.item_timeout_s)
+            clean = True                # no resend since the last request (Karn's rule)
             while True:
-                if newest < 0:
-                    wait = self.t.count_timeout_s
-                elif newest == n - 1:
-                    wait = self.t.final_ack_timeout_s
-                else:
-                    wait = self.t.item_timeout_s
+                wait = self.t.count_timeout_s if newest < 0 else rto.timeout_s
                 msg = inbox.get(max(0.0, last_progress + wait - time.monotonic()))
                 if msg is None:
-                    if newest == n - 1:
-                        # all items sent, ACK lost (or last item lost and the vehicle gave up):
-                        # the download that follows decides
-                        return UploadResult(n, False, resent, time.monotonic() - t0)
                     tries += 1
-                    if tries > self.t.retries:
+                    if tries > self.t.retries and time.monotonic() - progress_at > self.t.patience_s:
+                        if sent_max == n - 1:
+                            # every item sent, no ACK heard: the verifying download decides
+                            return UploadResult(n, False, resent, time.monotonic() - t0)
                         if newest < 0 and denied is not None:
                             raise MissionAckError(self.sysid, "upload", denied, None)
                         what = ("MISSION_REQUEST for item 0" if newest < 0
                                 else f"MISSION_REQUEST for item {newest + 1}")
                         raise MissionTimeoutError(self.sysid, "upload", what, tries, wait)
+                    clean = False
                     if newest < 0:
                         self.link.send(send_count)
                     else:
+                        # either our item or the vehicle's next request was lost: resend the item,
+                        # and send the next one too (the vehicle takes the item it expects whether
+                        # or not its request got through; an unexpected one it ignores or NACKs)
                         self._send_item(items[newest])
                         resent += 1
+                        if newest + 1 < n:
+                            self._send_item(items[newest + 1])
+                            sent_max = max(sent_max, newest + 1)
                     last_progress = time.monotonic()
                     continue
                 if getattr(msg, "mission_type", 0) != mission_type:
                     continue
                 if msg.get_type() == "MISSION_ACK":
                     if msg.type == ACCEPTED:
-                        if newest == n - 1:
+                        if sent_max == n - 1:
                             if progress:
                                 progress(n, n)
                             return UploadResult(n, True, resent, time.monotonic() - t0)
@@ -146,17 +182,23 @@ class MissionClient:
                         continue
                     raise MissionAckError(self.sysid, "upload", msg.type, newest)
                 seq = msg.seq
-                if seq >= n or seq < newest or (newest < 0 and seq != 0) or seq > newest + 1:
+                if seq >= n or seq < newest or (newest < 0 and seq != 0) or seq > max(newest, sent_max) + 1:
                     continue                # stale, reordered, or nonsense
                 now = time.monotonic()
                 if seq == newest and now - answered_at < self.t.dup_window_s:
                     continue                # network duplicate of a request just answered
                 if seq == newest:
                     resent += 1
+                if clean and seq == newest + 1:
+                    rto.sample(now - answered_at if newest >= 0 else now - t0)
+                clean = seq != newest
                 self._send_item(items[seq])
                 if progress and seq > newest:
                     progress(seq, n)
+                if seq > newest:
+                    progress_at = now
                 newest = seq
+                sent_max = max(sent_max, seq)
                 answered_at = now
                 tries = 0
                 last_progress = now
@@ -196,37 +238,57 @@ class MissionClient:
                     raise MissionAckError(self.sysid, "download", denied)
                 raise MissionTimeoutError(self.sysid, "download", "MISSION_COUNT", self.t.retries + 1,
                                           self.t.count_timeout_s)
-            got: list[MissionItem] = []
-            for seq in range(count):
-                item = None
-                for tries in range(1, self.t.retries + 2):
-                    self.link.send(lambda mav, s=seq: mav.mission_request_int_send(
-                        self.sysid, self.compid, s, mission_type))
-                    deadline = time.monotonic() + self.t.download_item_timeout_s
-                    while item is None:
-                        msg = inbox.get(deadline - time.monotonic())
-                        if msg is None:
-                            break
-                        mt = msg.get_type()
-                        if getattr(msg, "mission_type", 0) != mission_type:
-                            continue
-                        if mt in ("MISSION_ITEM_INT", "MISSION_ITEM") and msg.seq == seq:
-                            item = _item_from_msg(msg)
-                        elif mt == "MISSION_ACK" and msg.type not in (ACCEPTED, INVALID_SEQUENCE,
-                                                                      OPERATION_CANCELLED, DENIED):
-                            raise MissionAckError(self.sysid, "download", msg.type, seq)
-                    if item is not None:
-                        break
-                if item is None:
-                    raise MissionTimeoutError(self.sysid, "download", f"MISSION_ITEM_INT {seq}",
-                                              self.t.retries + 1, self.t.download_item_timeout_s)
-                got.append(item)
-                if progress:
-                    progress(seq + 1, count)
+            got = self._download_items(inbox, count, mission_type, progress)
             for _ in range(3):
                 self.link.send(lambda mav: mav.mission_ack_send(self.sysid, self.compid, ACCEPTED,
                                                                 mission_type))
             return got
+
+    def _download_items(self, inbox, count: int, mission_type: int, progress: Progress | None
+                        ) -> list[MissionItem]:
+        """REQUEST_INT each item; up to `self.window` requests outstanding (1 = one at a time,
+        which PX4's stateful download needs; ArduPilot answers each request on its own, so it
+        is asked several ahead, as MAVProxy does)."""
+        got: dict[int, MissionItem] = {}
+        sent_at: dict[int, float] = {}
+        tries: dict[int, int] = {}
+        first_at: dict[int, float] = {}
+        next_seq = 0
+        rto = _Rto(self.t.download_item_timeout_s)
+        while len(got) < count:
+            now = time.monotonic()
+            while len(sent_at) < self.window and next_seq < count:
+                sent_at[next_seq] = first_at[next_seq] = now
+                tries[next_seq] = 1
+                self._request_item(next_seq, mission_type)
+                next_seq += 1
+            for seq, t in list(sent_at.items()):
+                if now - t >= rto.timeout_s:
+                    if tries[seq] > self.t.retries and now - first_at[seq] > self.t.patience_s:
+                        raise MissionTimeoutError(self.sysid, "download", f"MISSION_ITEM_INT {seq}",
+                                                  tries[seq], rto.timeout_s)
+                    tries[seq] += 1
+                    sent_at[seq] = now
+                    self._request_item(seq, mission_type)
+            wait = min(sent_at.values()) + rto.timeout_s - time.monotonic()
+            msg = inbox.get(max(0.0, wait))
+            if msg is None or getattr(msg, "mission_type", 0) != mission_type:
+                continue
+            mt = msg.get_type()
+            if mt in ("MISSION_ITEM_INT", "MISSION_ITEM") and msg.seq in sent_at:
+                if tries[msg.seq] == 1:
+                    rto.sample(time.monotonic() - sent_at[msg.seq])
+                got[msg.seq] = _item_from_msg(msg)
+                del sent_at[msg.seq]
+                if progress:
+                    progress(len(got), count)
+            elif mt == "MISSION_ACK" and msg.type not in (ACCEPTED, INVALID_SEQUENCE, OPERATION_CANCELLED,
+                                                          DENIED):
+                raise MissionAckError(self.sysid, "download", msg.type, min(sent_at, default=None))
+        return [got[i] for i in range(count)]
+
+    def _request_item(self, seq: int, mission_type: int) -> None:
+        self.link.send(lambda mav: mav.mission_request_int_send(self.sysid, self.compid, seq, mission_type))
 
     # -- clear / set current ----------------------------------------------------------------
     def clear(self, mission_type: int = MISSION_TYPE_MISSION) -> None:

@@ -300,13 +300,15 @@ def start_fleet(plan_dir: str | Path, connections: list[str], *, sysid_map: dict
                 phase_reference: str = "fleet",
                 delays_s: dict[str, float] | None = None, status_period_s: float = 1.0,
                 position_rate_hz: float = 20.0, out=None, stop: threading.Event | None = None,
-                discover_timeout_s: float = 5.0, timeouts: Timeouts = Timeouts()) -> StartReport:
+                discover_timeout_s: float = 5.0, timeouts: Timeouts = Timeouts(),
+                on_message: Callable | None = None) -> StartReport:
     """Start each aircraft at its scheduled offset and monitor its phase; return what was measured.
 
     duration_s: monitoring length in VEHICLE seconds after T0 (None: until Ctrl-C or `stop`).
     delays_s: extra start delay (vehicle s) per aircraft name (e.g. to rehearse a late starter).
     phase_reference: "fleet" (default) keeps each aircraft's timing error relative to the fleet's
     median, i.e. the entry spacing; "plan" holds each to the plan's absolute clock.
+    on_message(msg): called with every message received (e.g. a telemetry recorder).
     Ctrl-C ends monitoring and leaves the aircraft flying their missions (loitering on their
     circles); if keep-phase changed an airspeed, the planned airspeed is restored.
     """
@@ -319,7 +321,7 @@ def start_fleet(plan_dir: str | Path, connections: list[str], *, sysid_map: dict
     if unknown:
         raise LinkError(f"--delay {unknown[0]}: not an aircraft of the plan")
     report: StartReport | None = None
-    with GroundStation(connections, signing_key=signing_key) as gs:
+    with GroundStation(connections, signing_key=signing_key, on_message=on_message) as gs:
         discovered = None
         if all(a.sysid is None for a in pm.aircraft) and not sysid_map:
             discovered = sorted(gs.discover(timeout_s=min(3.0, discover_timeout_s)))
@@ -357,6 +359,8 @@ def start_fleet(plan_dir: str | Path, connections: list[str], *, sysid_map: dict
                                 f"received; cannot keep the schedule in vehicle time")
         # T0 on each vehicle's own clock; a delayed aircraft simply starts later on it
         t0 = {a.name: clocks[a.name].now_s() for a in ft.aircraft}
+        for a in ft.aircraft:
+            st[a.name].t0_vehicle_s = t0[a.name]
 
         def since_t0(name: str) -> float:
             return clocks[name].now_s() - t0[name]

@@ -1,0 +1,258 @@
+"""Benchmark: upload and verify a mission to 1, 5 and 20 fake vehicles at 0 % and 20 % loss.
+
+    python -m convoy_mav.link.bench [--counts 1,5,20] [--losses 0,0.2] [--items 10]
+                                    [--autopilot ardupilot] [--backends pymavlink,upload,mavsdk,mavproxy]
+
+Rows, all against the same fake vehicles (convoy_mav.sim.fleet, loopback UDP, wall-clock
+protocol timers), each timing every vehicle in parallel from the first message to the last
+verified item (connections and discovery excluded):
+- pymavlink: this package's mission client (upload, then download and compare);
+- upload:    the whole `convoy-mav upload` path (backup download, upload, verify download);
+- mavsdk:    MAVSDK 4.x MissionRaw upload_mission + download_mission;
+- mavproxy:  MAVProxy `wp load` then `wp list` (one MAVProxy process per vehicle, commands on
+             its stdin once it has seen the vehicle; verified from the file `wp list` saves).
+The floor is the protocol's own: an n-item upload is n+1 request/answer exchanges
+(COUNT->REQUEST, ITEM->REQUEST..., ITEM->ACK) and a download n+1 more (REQUEST_LIST->COUNT,
+REQUEST_INT->ITEM...), so 2(n+1) round trips, with the round trip measured as
+COMMAND_LONG -> COMMAND_ACK on the same fake vehicles.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+from convoy_mav.formats import waypoints
+from convoy_mav.link.backends import MavsdkBackend, PymavlinkBackend
+from convoy_mav.link.protocol import same_mission
+from convoy_mav.missions.items import MissionItem, deg_to_e7
+
+HOME = (-35.363262, 149.165237, 584.0)
+
+
+def bench_mission(autopilot: str, n: int, tag: int) -> list[MissionItem]:
+    """An n-item mission; `tag` changes the loiter radius so every run really writes."""
+    lat0, lon0 = HOME[0], HOME[1]
+    items = []
+    if autopilot == "ardupilot":
+        items.append(MissionItem(seq=0, command=16, frame=0, x=deg_to_e7(lat0), y=deg_to_e7(lon0), z=HOME[2]))
+    items.append(MissionItem(seq=len(items), command=22, param1=15.0, z=60.0, x=deg_to_e7(lat0), y=deg_to_e7(lon0)))
+    while len(items) < n - 1:
+        i = len(items)
+        items.append(MissionItem(seq=i, command=16, x=deg_to_e7(lat0 + i * 5e-4), y=deg_to_e7(lon0), z=80.0 + i))
+    items.append(MissionItem(seq=n - 1, command=17, param3=-(120.0 + tag), x=deg_to_e7(lat0 + 0.01),
+                             y=deg_to_e7(lon0), z=100.0))
+    return items
+
+
+def _parallel(fns) -> list:
+    res = [None] * len(fns)
+
+    def run(i, fn):
+        try:
+            res[i] = fn()
+        except Exception as exc:       # a failed vehicle is a result, not a crash of the bench
+            res[i] = exc
+
+    ths = [threading.Thread(target=run, args=(i, fn), daemon=True) for i, fn in enumerate(fns)]
+    for t in ths:
+        t.start()
+    for t in ths:
+        t.join()
+    return res
+
+
+def run_backend(backend_cls, fleet, items, autopilot) -> tuple[float, int, str]:
+    with backend_cls(fleet.endpoints) as be:
+        vs = be.vehicles([v.sysid for v in fleet.vehicles], timeout_s=20)
+
+        def one(v):
+            v.upload(items)
+            return same_mission(items, v.download(), autopilot)
+
+        t0 = time.monotonic()
+        res = _parallel([lambda v=v: one(v) for v in vs.values()])
+        dt = time.monotonic() - t0
+    ok = sum(1 for r in res if r is None)
+    err = next((str(r) for r in res if r is not None), "")
+    return dt, ok, err
+
+
+def run_upload_command(fleet, items, autopilot, workdir: Path) -> tuple[float, int, str]:
+    import json
+
+    from convoy_mav.link.upload import upload_fleet
+
+    plan = workdir / f"plan-{time.monotonic_ns()}"
+    plan.mkdir()
+    ac = []
+    for v in fleet.vehicles:
+        (plan / f"uav{v.sysid}.waypoints").write_text(waypoints.dumps(items))
+        ac.append({"name": f"uav{v.sysid}", "sysid": v.sysid, "autopilot": autopilot,
+                   "files": {"waypoints": f"uav{v.sysid}.waypoints", "qgc_plan": f"uav{v.sysid}.plan"}})
+    (plan / "plan.json").write_text(json.dumps({"launch_lat_deg": HOME[0], "launch_lon_deg": HOME[1],
+                                                "aircraft": ac}))
+    t0 = time.monotonic()
+    rep = upload_fleet(plan, fleet.endpoints, progress=False, discover_timeout_s=20)
+    dt = time.monotonic() - t0          # includes discovery (~1 s: vehicles answer after our heartbeat)
+    ok = sum(1 for o in rep.outcomes if o.status == "verified")
+    err = next((o.reason for o in rep.outcomes if o.status != "verified"), "")
+    return dt, ok, err
+
+
+class _MavProxy:
+    """One MAVProxy process on one vehicle, driven through its stdin."""
+
+    def __init__(self, endpoint: str, state_dir: Path):
+        self.state_dir = state_dir
+        self.lines: list[str] = []
+        self._cv = threading.Condition()
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "MAVProxy.mavproxy", f"--master={endpoint}", "--default-modules=wp",
+             f"--state-basedir={state_dir}"],
+            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, bufsize=1)
+        threading.Thread(target=self._read, daemon=True).start()
+
+    def _read(self):
+        for ln in self.proc.stdout:
+            with self._cv:
+                self.lines.append(ln)
+                self._cv.notify_all()
+
+    def wait_for(self, texts: tuple[str, ...], start: int, timeout_s: float) -> int | None:
+        deadline = time.monotonic() + timeout_s
+        with self._cv:
+            while True:
+                for i in range(start, len(self.lines)):
+                    if any(t in self.lines[i] for t in texts):
+                        return i
+                left = deadline - time.monotonic()
+                if left <= 0 or self.proc.poll() is not None:
+                    return None
+                self._cv.wait(min(left, 0.1))
+
+    def command(self, cmd: str) -> int:
+        with self._cv:
+            n = len(self.lines)
+        self.proc.stdin.write(cmd + "\n")
+        self.proc.stdin.flush()
+        return n
+
+    def close(self):
+        try:
+            self.proc.terminate()
+            self.proc.wait(3)
+        except Exception:
+            self.proc.kill()
+            self.proc.wait(3)
+
+
+def run_mavproxy(fleet, items, autopilot, workdir: Path) -> tuple[float, int, str]:
+    wp = workdir / f"mission-{time.monotonic_ns()}.waypoints"
+    wp.write_text(waypoints.dumps(items))
+    procs = []
+    try:
+        for v in fleet.vehicles:
+            procs.append(_MavProxy(v.endpoint, workdir / f"mavproxy-{v.sysid}-{time.monotonic_ns()}"))
+        for p in procs:
+            if p.wait_for(("online system",), 0, 60) is None:
+                return float("nan"), 0, "MAVProxy never saw the vehicle"
+
+        def one(p: _MavProxy):
+            start = p.command(f"wp load {wp}")
+            if p.wait_for(("MISSION_ACK: TYPE_MISSION: ACCEPTED", "Flight plan received"), start, 60) is None:
+                return "wp load: no MISSION_ACK ACCEPTED within 60 s"
+            start = p.command("wp list")
+            i = p.wait_for(("Saved ",), start, 60)
+            if i is None:
+                return "wp list: not saved within 60 s"
+            saved = p.lines[i].rsplit(" to ", 1)[-1].strip()      # "Saved 10 waypoints to PATH"
+            got = waypoints.loads(Path(saved).read_text())
+            return same_mission(items, got, autopilot)
+
+        t0 = time.monotonic()
+        res = _parallel([lambda p=p: one(p) for p in procs])
+        dt = time.monotonic() - t0
+    finally:
+        for p in procs:
+            p.close()
+    ok = sum(1 for r in res if r is None)
+    err = next((str(r) for r in res if r is not None), "")
+    return dt, ok, err
+
+
+def round_trip_s(fleet, samples: int = 40) -> float:
+    """Median COMMAND_LONG (REQUEST_MESSAGE) -> COMMAND_ACK time to the first vehicle."""
+    with PymavlinkBackend(fleet.endpoints[:1]) as be:
+        v = be.vehicles([fleet.vehicles[0].sysid], timeout_s=20)[fleet.vehicles[0].sysid]
+        times = []
+        for _ in range(samples):
+            t0 = time.monotonic()
+            try:
+                v.client.command(512, (1,), "MAV_CMD_REQUEST_MESSAGE", retries=0)
+            except Exception:
+                continue
+            times.append(time.monotonic() - t0)
+        return statistics.median(times) if times else float("nan")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m convoy_mav.link.bench", description=__doc__.splitlines()[0])
+    ap.add_argument("--counts", default="1,5,20")
+    ap.add_argument("--losses", default="0,0.2")
+    ap.add_argument("--items", type=int, default=10)
+    ap.add_argument("--autopilot", default="ardupilot", choices=("ardupilot", "px4"))
+    ap.add_argument("--backends", default="pymavlink,upload,mavsdk,mavproxy")
+    args = ap.parse_args(argv)
+    from convoy_mav.sim.fleet import Fleet
+
+    counts = [int(c) for c in args.counts.split(",")]
+    losses = [float(x) for x in args.losses.split(",")]
+    backends = args.backends.split(",")
+    n = args.items
+    workdir = Path(tempfile.mkdtemp(prefix="convoy-mav-bench-"))
+    rows = []
+    tag = 0
+    try:
+        for loss in losses:
+            for count in counts:
+                with Fleet(count=count, autopilot=args.autopilot, loss=loss, seed=count) as fleet:
+                    rtt = round_trip_s(fleet)
+                    floor = 2 * (n + 1) * rtt
+                    rows.append((f"{loss:.0%}", count, "floor 2(n+1) x RTT", floor, count, f"RTT {rtt * 1e3:.2f} ms"))
+                    for b in backends:
+                        tag += 1
+                        items = bench_mission(args.autopilot, n, tag)
+                        if b == "pymavlink":
+                            r = run_backend(PymavlinkBackend, fleet, items, args.autopilot)
+                        elif b == "upload":
+                            r = run_upload_command(fleet, items, args.autopilot, workdir)
+                        elif b == "mavsdk":
+                            r = run_backend(MavsdkBackend, fleet, items, args.autopilot)
+                        elif b == "mavproxy":
+                            r = run_mavproxy(fleet, items, args.autopilot, workdir)
+                        else:
+                            raise SystemExit(f"--backends: unknown {b!r}")
+                        rows.append((f"{loss:.0%}", count, b, r[0], r[1], r[2][:70]))
+                        print(f"  loss {loss:.0%} vehicles {count:3d} {b:10s} {r[0]:8.3f} s  "
+                              f"verified {r[1]}/{count} {r[2][:60]}", file=sys.stderr, flush=True)
+    finally:
+        shutil.rmtree(workdir, ignore_errors=True)
+    print(f"\nupload + verify of a {n}-item {args.autopilot} mission, all vehicles in parallel "
+          f"(fake vehicles, loopback UDP, {os.cpu_count()} CPUs)")
+    print(f"{'loss':>5} {'vehicles':>8}  {'method':<20} {'time_s':>8}  {'verified':>8}  note")
+    for loss, count, b, dt, ok, note in rows:
+        print(f"{loss:>5} {count:>8}  {b:<20} {dt:8.3f}  {ok:>4}/{count:<3}  {note}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
