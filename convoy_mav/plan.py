@@ -202,7 +202,10 @@ def _sized(sc: Scenario, r: float, R: float, gamma: float, we: float, wn: float)
                                 gamma_rad=gamma, wind_e_mps=we, wind_n_mps=wn, separation_samples=0)
         ok = pc.slack_s >= pl.handoff_margin_s - 1e-9 * pc.lap_s
         if ok and pl.flown_radius_error_m is not None:
-            m = radius_margin(pc, airspeed_mps=V, wind_e_mps=we, wind_n_mps=wn)
+            # the handoff margin must survive the radius error too: a wider flown circle
+            # shortens every dwell, and the timing error still has to fit in what is left
+            m = radius_margin(pc, airspeed_mps=V, wind_e_mps=we, wind_n_mps=wn,
+                              min_slack_s=pl.handoff_margin_s)
             lo, hi = pl.flown_radius_error_m
             ok = m.delta_min_m is not None and m.delta_min_m <= lo + 1e-6 and m.delta_max_m >= hi - 1e-6
         if ok:
