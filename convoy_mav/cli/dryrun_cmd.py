@@ -1,0 +1,76 @@
+"""`convoy-mav dryrun SCENARIO`: prove a plan on fake vehicles over real MAVLink before flight."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from convoy_mav.errors import PlanError
+
+NAME = "dryrun"
+ORDER = 10
+HELP = "plan, upload to simulated aircraft over MAVLink, fly, and measure convoy coverage"
+DESCRIPTION = (
+    "Plan the scenario, export the missions, start a fleet of fake ArduPilot/PX4 vehicles on "
+    "127.0.0.1, upload and verify every mission over MAVLink with the same code as `upload`, start "
+    "them with the same code as `start`, record the telemetry, and measure coverage of the convoy "
+    "against the plan. Writes OUT/plan/, OUT/telemetry.tlog, OUT/report.json, OUT/report.md and "
+    "OUT/coverage.png. Exit code 0: the plan held; 1: it did not (report says why); 2: bad input."
+)
+
+
+def _late(text: str) -> tuple[str, float]:
+    name, sep, sec = text.partition("=")
+    try:
+        if not sep:
+            raise ValueError
+        return name, float(sec)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--late {text!r}: expected NAME=SECONDS, e.g. uav2=10") from None
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("scenario", metavar="SCENARIO.toml", help="scenario file (see missions/)")
+    p.add_argument("--out", metavar="DIR", help="output directory (default: out/<scenario name>); "
+                   "replaced only when the run completes")
+    p.add_argument("--speedup", type=float, default=25.0,
+                   help="simulated seconds per wall-clock second (default 25)")
+    p.add_argument("--laps", type=float, default=4.0,
+                   help="length of the coverage window, in laps of the circle (default 4)")
+    p.add_argument("--settle-laps", type=float, default=1.0,
+                   help="laps after the last aircraft's first entry before the window opens (default 1); "
+                   "when continuous coverage really began is reported either way")
+    p.add_argument("--loss", type=float, default=0.0, help="packet loss probability on every link (0..1)")
+    p.add_argument("--duplicate", type=float, default=0.0, help="packet duplication probability (0..1)")
+    p.add_argument("--reorder", type=float, default=0.0, help="packet reordering probability (0..1)")
+    p.add_argument("--backend", choices=("pymavlink", "mavsdk"), default="pymavlink",
+                   help="upload backend (default pymavlink)")
+    p.add_argument("--timing", choices=("mission", "release"), default="mission",
+                   help="timing offsets in the missions (default) or by ground release from staging holds")
+    p.add_argument("--no-keep-phase", action="store_true", help="do not correct phase drift with airspeed")
+    p.add_argument("--late", type=_late, action="append", default=[], metavar="NAME=SECONDS",
+                   help="start this aircraft late (rehearse a late start); repeatable")
+    p.add_argument("--seed", type=int, default=0, help="random seed of the simulated link faults and gusts")
+    p.add_argument("--json", action="store_true", help="print the report as JSON instead of the summary")
+
+
+def run(args: argparse.Namespace) -> int:
+    from convoy_mav.dryrun.report import report_markdown
+    from convoy_mav.dryrun.run import DryRunOptions, run_dryrun
+
+    scenario = Path(args.scenario)
+    out = Path(args.out) if args.out else Path("out") / scenario.stem
+    if out.exists() and not out.is_dir():
+        raise PlanError(f"--out {out}: exists and is not a directory")
+    opts = DryRunOptions(speedup=args.speedup, laps=args.laps, settle_laps=args.settle_laps, loss=args.loss, duplicate=args.duplicate,
+                         reorder=args.reorder, backend=args.backend, keep_phase=not args.no_keep_phase,
+                         timing=args.timing, seed=args.seed, late_s=dict(args.late))
+    quiet = args.json
+    rep = run_dryrun(scenario, out, opts, log=(lambda *a, **k: None) if quiet else print)
+    if args.json:
+        print(json.dumps(rep, indent=2, default=str))
+    else:
+        print(report_markdown(rep))
+        print(f"wrote {out}/ (report.md, report.json, coverage.png, telemetry.tlog, plan/)")
+    return 0 if rep.get("passed") else 1

@@ -1,0 +1,259 @@
+"""Dry-run analysis and reports: what was planned against what the telemetry shows.
+
+`analyse` is pure (numbers in, dict out); `write_report` writes report.json, report.md and
+coverage.png through convoy_mav.fileio.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from convoy_mav.dryrun.coverage import measure_coverage
+from convoy_mav.dryrun.track import circle_stats
+from convoy_mav.fileio import atomic_write_bytes, atomic_write_text
+
+# A plan that claims continuous coverage passes when the measured window is at least this
+# covered: one telemetry sample period of rounding at the edges of a pass, nothing more.
+CONTINUOUS_MIN_FRACTION = 0.995
+# A plan with too few aircraft passes when coverage is within this of what it promised.
+PARTIAL_TOLERANCE = 0.03
+# A common offset of every aircraft's first entry (all early or all late together) does not
+# open a gap; what does is one aircraft's error relative to the others, which the handoff
+# slack must absorb. The common offset is reported, and fails only past this, seconds.
+COMMON_OFFSET_TOLERANCE_S = 10.0
+
+
+def _plan_time(track, epoch_s: float, t0_vehicle_s: float) -> np.ndarray:
+    return track.time_s - epoch_s - t0_vehicle_s
+
+
+def analyse(plan_doc: dict, *, upload, start, tracks: dict, window: tuple[float, float],
+            options, epoch_s: float) -> tuple[dict, dict[str, tuple]]:
+    """(report as a JSON-ready dict, {name: (plan time s, east m, north m)} from the convoy).
+
+    `tracks` are formats.tlog Tracks keyed by sysid, stamped epoch_s + vehicle time."""
+    t_from, t_to = window
+    r = float(plan_doc["sensor_radius_m"])
+    lap = float(plan_doc["lap_s"])
+    # the missions time the slots on the lap the aircraft really fly (true airspeed, wider loiters)
+    flown_lap = float((plan_doc.get("missions") or {}).get("lap_s") or lap)
+    continuous = bool(plan_doc.get("continuous", plan_doc["covered_fraction"] >= 1.0))
+    rep: dict = {
+        "scenario": plan_doc.get("scenario_source"),
+        "options": {k: getattr(options, k) for k in ("speedup", "laps", "loss", "duplicate", "reorder",
+                                                     "backend", "keep_phase", "timing", "seed")},
+        "planned": {
+            "n_required": plan_doc["n_required"], "n_aircraft": plan_doc["n_aircraft"],
+            "turn_radius_m": plan_doc["turn_radius_m"], "sensor_radius_m": r, "lap_s": lap,
+            "flown_lap_s": flown_lap, "dwell_s": plan_doc["dwell_s"], "covered_fraction": plan_doc["covered_fraction"],
+            "handoff_slack_s": plan_doc["handoff_slack_s"],
+            "radius_error_m": [plan_doc.get("radius_error_min_m"), plan_doc.get("radius_error_max_m")],
+        },
+        "window_s": [t_from, t_to],
+        "upload": [{"aircraft": o.name, "sysid": o.sysid, "status": o.status, "reason": o.reason,
+                    "holds": o.holds, "attempts": o.attempts, "elapsed_s": round(o.elapsed_s, 3)}
+                   for o in upload.outcomes],
+        "failures": [],
+    }
+    fails = rep["failures"]
+    for o in upload.outcomes:
+        if o.status != "verified":
+            fails.append(f"{o.name}: upload {o.status}: {o.reason}")
+    if start is None:
+        rep["passed"] = False
+        return rep, {}
+    by_name = {a["name"]: a for a in plan_doc["aircraft"]}
+    sched = {s["name"]: s for s in plan_doc.get("schedule", [])}
+    conv_lat, conv_lon = plan_doc["convoy_lat_deg"], plan_doc["convoy_lon_deg"]
+    enu_tracks: dict[str, tuple] = {}
+    aircraft = []
+    for s in start.statuses:
+        a = by_name[s.name]
+        row = {"aircraft": s.name, "sysid": s.sysid, "started": s.started, "error": s.error}
+        aircraft.append(row)
+        if s.error:
+            fails.append(f"{s.name}: start: {s.error}")
+        tr = tracks.get(s.sysid)
+        if tr is None or len(tr) < 3 or s.t0_vehicle_s is None:
+            fails.append(f"{s.name}: no position telemetry received")
+            continue
+        t = _plan_time(tr, epoch_s, s.t0_vehicle_s)
+        e, n = tr.enu_m(conv_lat, conv_lon)
+        enu_tracks[s.name] = (t, e, n)
+        k = (t >= t_from) & (t <= t_to)
+        row["samples_in_window"] = int(k.sum())
+        if k.sum() >= 3:
+            ce, cn = a["center_e_m"], a["center_n_m"]
+            st = circle_stats(e[k] - ce, n[k] - cn)
+            err = st.mean_radius_m - a["radius_m"]
+            lo, hi = rep["planned"]["radius_error_m"]
+            row["flown"] = {"mean_radius_m": round(st.mean_radius_m, 2), "min_radius_m": round(st.min_radius_m, 2),
+                            "max_radius_m": round(st.max_radius_m, 2), "commanded_radius_m": a.get("commanded_radius_m"),
+                            "planned_radius_m": round(a["radius_m"], 2), "radius_error_m": round(err, 2),
+                            "direction": st.direction, "center_offset_m": round(st.center_offset_m, 2)}
+            if st.direction != a["direction"]:
+                fails.append(f"{s.name}: flew {st.direction}, planned {a['direction']}")
+            if lo is not None and hi is not None and not (lo <= err <= hi):
+                fails.append(f"{s.name}: flown radius {st.mean_radius_m:.1f} m is {err:+.1f} m from the planned "
+                             f"{a['radius_m']:.1f} m, outside the plan's margin {lo:+.1f}..{hi:+.1f} m")
+        else:
+            fails.append(f"{s.name}: only {int(k.sum())} position samples in the coverage window")
+    cov = measure_coverage(enu_tracks, sensor_radius_m=r, t_from_s=t_from, t_to_s=t_to)
+    # when continuous coverage really began: the end of the last gap between the first planned
+    # entry and the end of the window (the transient before the steady window is reported here)
+    firsts = [s_["first_entry_s"] for s_ in sched.values() if s_.get("first_entry_s") is not None]
+    established = None
+    if enu_tracks and firsts:
+        early = measure_coverage(enu_tracks, sensor_radius_m=r, t_from_s=min(firsts), t_to_s=t_to)
+        established = early.gaps[-1].end_s if early.gaps else min(firsts)
+    # Slot error of every pass in the window: its entry time against the nearest planned entry
+    # (first planned entry + k flown laps). Coverage depends on phase modulo a lap only, so a
+    # whole-lap difference is no error.
+    errors = {}
+    for row in aircraft:
+        name = row["aircraft"]
+        planned = sched.get(name, {}).get("first_entry_s")
+        mine = [p for p in cov.passes if p.aircraft == name and not p.clipped]
+        row["planned_first_entry_s"] = planned
+        row["passes_in_window"] = len(mine)
+        row["mean_dwell_s"] = round(float(np.mean([p.dwell_s for p in mine])), 2) if mine else None
+        if planned is None:
+            continue
+        if not mine:
+            fails.append(f"{name}: never entered the convoy disk in the window")
+            continue
+        errs = [((p.enter_s - planned + flown_lap / 2) % flown_lap) - flown_lap / 2 for p in mine]
+        errors[name] = float(np.median(errs))
+        row["slot_error_s"] = round(errors[name], 2)
+    common = float(np.median(list(errors.values()))) if errors else 0.0
+    slack = plan_doc.get("handoff_slack_s")
+    slack = float(slack) if slack is not None else math.inf
+    rep["timing"] = {"common_slot_offset_s": round(common, 2), "handoff_slack_s": slack}
+    if abs(common) > COMMON_OFFSET_TOLERANCE_S:
+        fails.append(f"entries are {common:+.1f} s off the timeline in common "
+                     f"(tolerance {COMMON_OFFSET_TOLERANCE_S} s): the timeline does not model the flight")
+    for row in aircraft:
+        name = row["aircraft"]
+        if name in errors:
+            rel = errors[name] - common
+            row["relative_slot_error_s"] = round(rel, 2)
+            if continuous and abs(rel) > slack:
+                fails.append(f"{name}: enters {rel:+.1f} s off its slot relative to the fleet; "
+                             f"the handoff slack is {slack:.2f} s")
+    spacing = cov.entry_spacing_s()
+    rep["aircraft"] = aircraft
+    rep["coverage"] = {
+        "covered_fraction": round(cov.covered_fraction, 4),
+        "planned_continuous_from_s": round(min(firsts), 2) if firsts else None,
+        "continuous_from_s": None if established is None else round(established, 2),
+        "gaps": [[round(g.start_s, 2), round(g.duration_s, 2)] for g in cov.gaps],
+        "longest_gap_s": round(cov.longest_gap_s, 2),
+        "min_handoff_overlap_s": None if cov.min_overlap_s is None else round(cov.min_overlap_s, 2),
+        "entry_spacing_s": {"planned": round(flown_lap / plan_doc["n_aircraft"], 2),
+                            "min": round(min(spacing), 2) if spacing else None,
+                            "max": round(max(spacing), 2) if spacing else None},
+    }
+    if continuous and cov.covered_fraction < CONTINUOUS_MIN_FRACTION:
+        fails.append(f"coverage {cov.covered_fraction:.1%} over the window; the plan promised continuous "
+                     f"(longest gap {cov.longest_gap_s:.1f} s)")
+    if not continuous and cov.covered_fraction < plan_doc["covered_fraction"] - PARTIAL_TOLERANCE:
+        fails.append(f"coverage {cov.covered_fraction:.1%}; the plan promised {plan_doc['covered_fraction']:.1%}")
+    rep["time_base"] = {"tlog_epoch_s": epoch_s,
+                        "t0_vehicle_s": {s.name: s.t0_vehicle_s for s in start.statuses}}
+    rep["passed"] = not fails
+    return rep, enu_tracks
+
+
+def report_markdown(rep: dict) -> str:
+    p = rep["planned"]
+    lines = [f"# Dry run: {rep.get('scenario')}", "",
+             f"**{'PASS' if rep['passed'] else 'FAIL'}**", "",
+             "## Plan", "",
+             f"- {p['n_aircraft']} aircraft ({p['n_required']} required), R {p['turn_radius_m']:.1f} m, "
+             f"r {p['sensor_radius_m']:.1f} m, lap {p['lap_s']:.2f} s, dwell {p['dwell_s']:.2f} s per lap",
+             f"- expected coverage {p['covered_fraction']:.1%}, handoff slack {p['handoff_slack_s']} s, "
+             f"flown-radius margin {p['radius_error_m']} m",
+             f"- options: {rep['options']}", "", "## Upload", "",
+             "| aircraft | sysid | result | attempts | time s | detail |", "|---|---|---|---|---|---|"]
+    for u in rep["upload"]:
+        lines.append(f"| {u['aircraft']} | {u['sysid']} | {u['status']} | {u['attempts']} | {u['elapsed_s']} | "
+                     f"{u['reason'] or u['holds']} |")
+    if "coverage" in rep:
+        c = rep["coverage"]
+        lines += ["", f"## Coverage, plan time {rep['window_s'][0]:.1f}-{rep['window_s'][1]:.1f} s", "",
+                  f"- continuous coverage established at {c['continuous_from_s']} s after T0 "
+                  f"(planned from {c['planned_continuous_from_s']} s; the window starts after a settle lap)",
+                  f"- measured {c['covered_fraction']:.2%}, longest gap {c['longest_gap_s']} s, "
+                  f"{len(c['gaps'])} gaps, smallest handoff overlap {c['min_handoff_overlap_s']} s",
+                  f"- entry spacing {c['entry_spacing_s']['min']}-{c['entry_spacing_s']['max']} s "
+                  f"(planned {c['entry_spacing_s']['planned']} s)", "",
+                  f"- slots: common offset {rep['timing']['common_slot_offset_s']} s from the timeline; "
+                  f"handoff slack {rep['timing']['handoff_slack_s']} s", "",
+                  "| aircraft | slot error s (relative) | passes | dwell s | flown radius m (min-max) "
+                  "| planned R m | commanded m | dir | centre off m |", "|---|---|---|---|---|---|---|---|---|"]
+        for a in rep["aircraft"]:
+            f = a.get("flown") or {}
+            lines.append(f"| {a['aircraft']} | {a.get('slot_error_s')} ({a.get('relative_slot_error_s')}) | "
+                         f"{a.get('passes_in_window')} | {a.get('mean_dwell_s')} | "
+                         f"{f.get('mean_radius_m')} ({f.get('min_radius_m')}-{f.get('max_radius_m')}) | "
+                         f"{f.get('planned_radius_m')} | {f.get('commanded_radius_m')} | {f.get('direction')} | "
+                         f"{f.get('center_offset_m')} |")
+    if rep["failures"]:
+        lines += ["", "## Failures", ""] + [f"- {x}" for x in rep["failures"]]
+    return "\n".join(lines) + "\n"
+
+
+def render_png(rep: dict, tracks_enu: dict[str, tuple], plan_doc: dict) -> bytes:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    r = plan_doc["sensor_radius_m"]
+    t_from, t_to = rep["window_s"]
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(13, 6))
+    ax1.add_patch(plt.Circle((0, 0), r, color="tab:orange", alpha=0.3, label="camera disk on convoy"))
+    for a in plan_doc["aircraft"]:
+        ax1.add_patch(plt.Circle((a["center_e_m"], a["center_n_m"]), a["radius_m"], fill=False, ls="--",
+                                 color="grey"))
+    for name, (t, e, n) in tracks_enu.items():
+        k = t >= 0
+        ax1.plot(e[k], n[k], lw=0.8, label=name)
+        ax2.plot(t[k], np.hypot(e[k], n[k]), lw=0.8, label=name)
+    ax1.set_aspect("equal")
+    ax1.set_xlabel("east of convoy, m")
+    ax1.set_ylabel("north of convoy, m")
+    ax1.set_title("flown tracks (telemetry) and planned circles")
+    ax1.legend(fontsize=7, loc="upper right")
+    ax2.axhline(r, color="tab:orange", label=f"r = {r:.0f} m")
+    ax2.axvspan(t_from, t_to, color="tab:green", alpha=0.08, label="coverage window")
+    for g0, dur in rep.get("coverage", {}).get("gaps", []):
+        ax2.axvspan(g0, g0 + dur, color="red", alpha=0.3)
+    ax2.set_ylim(0, 4 * r)
+    ax2.set_xlabel("time after T0, s")
+    ax2.set_ylabel("distance to convoy, m")
+    ax2.set_title(f"coverage {rep.get('coverage', {}).get('covered_fraction', 0):.1%} "
+                  f"({'PASS' if rep['passed'] else 'FAIL'})")
+    ax2.legend(fontsize=7, loc="upper right")
+    buf = io.BytesIO()
+    fig.tight_layout()
+    fig.savefig(buf, format="png", dpi=90)
+    plt.close(fig)
+    return buf.getvalue()
+
+
+def write_report(out_dir: Path, rep: dict, tracks_enu: dict[str, tuple], plan_doc: dict) -> None:
+    atomic_write_text(out_dir / "report.json", json.dumps(rep, indent=2, default=_json_default) + "\n")
+    atomic_write_text(out_dir / "report.md", report_markdown(rep))
+    if tracks_enu:
+        atomic_write_bytes(out_dir / "coverage.png", render_png(rep, tracks_enu, plan_doc))
+
+
+def _json_default(v):
+    if isinstance(v, (np.floating, np.integer)):
+        return v.item()
+    return str(v)

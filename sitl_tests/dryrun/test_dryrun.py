@@ -1,0 +1,82 @@
+"""End-to-end dry runs: plan -> export -> MAVLink upload -> start -> fly -> coverage from telemetry.
+
+Everything crosses real UDP sockets on 127.0.0.1 between our ground side and the fake vehicles.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from pymavlink import mavutil
+
+from convoy_mav.cli import main
+
+MISSIONS = Path(__file__).resolve().parents[2] / "missions"
+
+pytestmark = pytest.mark.timeout(240)
+
+
+@pytest.fixture(scope="module")
+def default_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("dry") / "default"
+    rc = main(["dryrun", str(MISSIONS / "default.toml"), "--out", str(out), "--speedup", "25", "--laps", "3"])
+    return rc, out
+
+
+def test_default_scenario_holds_the_plan(default_run):
+    rc, out = default_run
+    rep = json.loads((out / "report.json").read_text())
+    assert rep["failures"] == [] and rep["passed"] and rc == 0
+    assert all(u["status"] == "verified" for u in rep["upload"])
+    assert rep["coverage"]["covered_fraction"] >= 0.995
+    assert rep["coverage"]["longest_gap_s"] <= 0.5
+    planned = rep["coverage"]["entry_spacing_s"]["planned"]
+    # consecutive entries by different aircraft: the paper's lap/N spacing, within 1 s
+    assert abs(rep["coverage"]["entry_spacing_s"]["min"] - planned) <= 1.0
+    assert abs(rep["coverage"]["entry_spacing_s"]["max"] - planned) <= 1.0
+    for a in rep["aircraft"]:
+        assert a["flown"]["direction"] == "ccw"
+        assert abs(a["relative_slot_error_s"]) <= rep["planned"]["handoff_slack_s"]
+    for name in ("report.md", "coverage.png", "plan/plan.json", "plan/uav1.waypoints"):
+        assert (out / name).stat().st_size > 0, name
+
+
+def test_telemetry_log_reads_back_with_pymavlink(default_run):
+    _, out = default_run
+    log = mavutil.mavlink_connection(str(out / "telemetry.tlog"))
+    sysids, n = set(), 0
+    while (m := log.recv_match(type="GLOBAL_POSITION_INT")) is not None:
+        sysids.add(m.get_srcSystem())
+        n += 1
+    assert sysids == {1, 2, 3, 4, 5} and n > 500
+
+
+def test_late_aircraft_without_phase_keeping_is_caught(tmp_path):
+    """The dry run must fail a plan that does not hold: uav3 starts 12 s late, nothing corrects it."""
+    out = tmp_path / "late"
+    rc = main(["dryrun", str(MISSIONS / "default.toml"), "--out", str(out), "--speedup", "25", "--laps", "2",
+               "--late", "uav3=12", "--no-keep-phase"])
+    rep = json.loads((out / "report.json").read_text())
+    assert rc == 1 and not rep["passed"]
+    assert any(f.startswith("uav3: enters") and "off its slot" in f for f in rep["failures"]), rep["failures"]
+    assert rep["coverage"]["longest_gap_s"] > 1.0
+
+
+def test_bad_input_is_one_line_and_keeps_old_output(tmp_path):
+    out = tmp_path / "keep"
+    out.mkdir()
+    (out / "report.json").write_text("{}")
+    bad = tmp_path / "bad.toml"
+    bad.write_text((MISSIONS / "default.toml").read_text().replace("max_bank_deg = 35.0", "max_bank_deg = 95.0"))
+    p = subprocess.run([sys.executable, "-m", "convoy_mav", "dryrun", str(bad), "--out", str(out)],
+                       capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2
+    assert p.stderr.count("\n") == 1 and "aircraft.max_bank_deg" in p.stderr and "Traceback" not in p.stderr
+    assert (out / "report.json").read_text() == "{}"
+    p = subprocess.run([sys.executable, "-m", "convoy_mav", "dryrun", str(MISSIONS / "default.toml"),
+                        "--speedup", "-3", "--out", str(out)], capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2 and "--speedup" in p.stderr and p.stderr.count("\n") == 1
