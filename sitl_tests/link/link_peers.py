@@ -154,3 +154,16 @@ def make_start_plan_dir(root, n: int = 5, autopilot: str = "ardupilot", launch=L
             "aircraft": aircraft}
     (root / "plan.json").write_text(json.dumps(plan, indent=1))
     return root
+
+
+# -- reading and setting a fake vehicle's stored mission (its state, not over the link) ------
+def held(fleet_vehicle):
+    from convoy_mav.missions.items import MissionItem
+    return [MissionItem(**{k: getattr(w, k) for k in MissionItem.__dataclass_fields__}) for w in fleet_vehicle.mission]
+
+
+def preload(fleet_vehicle, items):
+    """Put a mission on a fake vehicle directly (its state before the test)."""
+    from convoy_mav.sim.protocol import WireItem
+    fleet_vehicle.load_mission([WireItem(**{k: getattr(i, k) for k in WireItem.__dataclass_fields__})
+                                for i in items])

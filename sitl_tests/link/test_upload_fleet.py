@@ -14,21 +14,9 @@ from convoy_mav.link.errors import PrecheckError, SigningError
 from convoy_mav.link.protocol import same_mission
 from convoy_mav.link.upload import upload_fleet
 from convoy_mav.sim.fleet import Fleet
-from link_peers import make_plan_dir, mission_items
+from link_peers import held, make_plan_dir, mission_items, preload
 
 NAMES5 = [(f"uav{i}", i) for i in range(1, 6)]
-
-
-def held(fleet_vehicle):
-    from convoy_mav.missions.items import MissionItem
-    return [MissionItem(**{k: getattr(w, k) for k in MissionItem.__dataclass_fields__}) for w in fleet_vehicle.mission]
-
-
-def preload(fleet_vehicle, items):
-    """Put a mission on a fake vehicle directly (its state before the test)."""
-    from convoy_mav.sim.protocol import WireItem
-    fleet_vehicle.load_mission([WireItem(**{k: getattr(i, k) for k in WireItem.__dataclass_fields__})
-                                for i in items])
 
 
 def plan_items(plan_dir, name):
