@@ -38,7 +38,7 @@ from pathlib import Path
 from convoy_mav.errors import ConvoyMavError, LinkError
 from convoy_mav.geo import distance_m, geodetic2enu
 from convoy_mav.link.connection import (DIALECT_AUTOPILOT, GroundStation, Link, VehicleInfo)
-from convoy_mav.link.errors import PrecheckError
+from convoy_mav.link.errors import CommandError, PrecheckError
 from convoy_mav.link.protocol import MissionClient, Timeouts
 from convoy_mav.link.upload import load_plan_missions, resolve_mapping
 
@@ -250,17 +250,31 @@ class StartReport:
         return out
 
 
-def _start_one(client: MissionClient, info: VehicleInfo, a: AircraftTiming) -> None:
+def _arm(client: MissionClient, arm_timeout_s: float) -> None:
+    """Arm, asking again while the vehicle refuses (ArduPlane refuses for its first 25-35 s,
+    until the EKF uses GPS); the last refusal is raised after arm_timeout_s."""
+    deadline = time.monotonic() + arm_timeout_s
+    while True:
+        try:
+            client.command(MAV_CMD_COMPONENT_ARM_DISARM, (1,), "MAV_CMD_COMPONENT_ARM_DISARM arm")
+            return
+        except CommandError as exc:
+            if exc.result not in (1, 4) or time.monotonic() >= deadline:   # TEMPORARILY_REJECTED, FAILED
+                raise
+            time.sleep(1.0)
+
+
+def _start_one(client: MissionClient, info: VehicleInfo, a: AircraftTiming, arm_timeout_s: float) -> None:
     """Put one aircraft in AUTO and start its mission, as each autopilot expects."""
     if a.autopilot == "ardupilot":
         # ArduPlane: AUTO first, then arm; armed in AUTO it runs the mission (takeoff first)
         client.command(MAV_CMD_DO_SET_MODE, (1, ARDUPLANE_AUTO), "MAV_CMD_DO_SET_MODE AUTO")
         if not info.armed:
-            client.command(MAV_CMD_COMPONENT_ARM_DISARM, (1,), "MAV_CMD_COMPONENT_ARM_DISARM arm")
+            _arm(client, arm_timeout_s)
     else:
         # PX4: arm, then MAV_CMD_MISSION_START (switches to AUTO.MISSION from the first item)
         if not info.armed:
-            client.command(MAV_CMD_COMPONENT_ARM_DISARM, (1,), "MAV_CMD_COMPONENT_ARM_DISARM arm")
+            _arm(client, arm_timeout_s)
         client.command(MAV_CMD_MISSION_START, (0, 0), "MAV_CMD_MISSION_START")
 
 
@@ -297,7 +311,7 @@ def start_fleet(plan_dir: str | Path, connections: list[str], *, sysid_map: dict
                 signing_key: bytes | None = None, duration_s: float | None = None,
                 keep_phase: bool = False, time_scale: float | None = None,
                 horizon_s: float | None = None, deadband_s: float = 0.3, on_circle_tol: float = 0.25,
-                phase_reference: str = "fleet",
+                phase_reference: str = "fleet", arm_timeout_s: float = 10.0,
                 delays_s: dict[str, float] | None = None, status_period_s: float = 1.0,
                 position_rate_hz: float = 20.0, out=None, stop: threading.Event | None = None,
                 discover_timeout_s: float = 5.0, timeouts: Timeouts = Timeouts(),
@@ -395,7 +409,8 @@ def start_fleet(plan_dir: str | Path, connections: list[str], *, sysid_map: dict
                     if since_t0(name) >= to_start[name]:
                         del to_start[name]
                         a = by_name[name]
-                        spawn(name, lambda a=a: _start_one(clients[a.name], found[a.sysid][1], a), "started")
+                        spawn(name, lambda a=a: _start_one(clients[a.name], found[a.sysid][1], a,
+                                                           arm_timeout_s), "started")
                 for name in list(to_release):
                     if st[name].started and since_t0(name) >= to_release[name]:
                         del to_release[name]

@@ -17,14 +17,17 @@ def free_udp_port() -> int:
 class MavsdkVehicle:
     """MAVSDK 4.x as an autopilot component (a real third-party mission server) on udpin."""
 
-    def __init__(self, sysid: int):
+    def __init__(self, sysid: int, url: str | None = None, endpoint: str | None = None):
+        """Default: MAVSDK listens on udpin and we connect with udpout. `url` (MAVSDK's form) and
+        `endpoint` (ours) override, e.g. tcpin:// + tcp: or udpout:// + udpin:."""
         from mavsdk import Configuration, Mavsdk
         from mavsdk.plugins.mission_raw_server import MissionRawServer
 
         self.sysid = sysid
         self.port = free_udp_port()
+        self._endpoint = endpoint or f"udpout:127.0.0.1:{self.port}"
         self.mavsdk = Mavsdk(Configuration.create_manual(sysid, 1, True))
-        res = self.mavsdk.add_any_connection(f"udpin://127.0.0.1:{self.port}")
+        res = self.mavsdk.add_any_connection(url or f"udpin://127.0.0.1:{self.port}")
         assert int(res) == 0, res
         self.server = MissionRawServer(self.mavsdk.server_component())
         self.incoming: list = []
@@ -41,7 +44,7 @@ class MavsdkVehicle:
 
     @property
     def endpoint(self) -> str:
-        return f"udpout:127.0.0.1:{self.port}"
+        return self._endpoint
 
     def wait_mission(self, timeout_s: float = 5.0):
         assert self._got.wait(timeout_s), "MissionRawServer never reported an incoming mission"
@@ -52,8 +55,8 @@ class MavsdkVehicle:
 
 
 @contextmanager
-def mavsdk_vehicle(sysid: int = 1):
-    v = MavsdkVehicle(sysid)
+def mavsdk_vehicle(sysid: int = 1, url: str | None = None, endpoint: str | None = None):
+    v = MavsdkVehicle(sysid, url, endpoint)
     try:
         yield v
     finally:
@@ -110,10 +113,15 @@ def make_plan_dir(root, names_sysids: list[tuple[str, int | None]], autopilot: s
 
 def make_start_plan_dir(root, n: int = 5, autopilot: str = "ardupilot", launch=LAUNCH, radius_m: float = 150.0,
                         circle_north_m: float = 900.0, airspeed_mps: float = 22.0, sensor_radius_m: float = 60.0,
-                        limits_mps=(18.0, 26.0)):
+                        limits_mps=(18.0, 26.0), staging_north_m: float | None = None,
+                        release_at_s: float = 90.0):
     """A plan dir for start/phase tests: n aircraft on one CCW circle, started from the same field
     one after another, lap/n apart (so identical flights shifted by the schedule). plan.json has
-    the fields export.plan_document writes that start needs."""
+    the fields export.plan_document writes that start needs.
+
+    With `staging_north_m`: release timing (form b). All start together and hold on a staging
+    LOITER_UNLIM of radius R/n (one staging lap = lap/n, so aircraft released lap/n apart leave
+    it from the same point); each is released to the circle at release_at_s + i*lap/n."""
     import json
     import math
     from pathlib import Path
@@ -132,7 +140,13 @@ def make_start_plan_dir(root, n: int = 5, autopilot: str = "ardupilot", launch=L
         items.append(MissionItem(seq=0, command=16, frame=0, x=deg_to_e7(launch[0]), y=deg_to_e7(launch[1]), z=584.0))
     items.append(MissionItem(seq=len(items), command=22, param1=15.0, z=40.0, x=deg_to_e7(launch[0]),
                              y=deg_to_e7(launch[1])))
-    items.append(MissionItem(seq=len(items), command=17, param3=-radius_m if autopilot == "ardupilot" else -radius_m,
+    release_seq = None
+    if staging_north_m is not None:
+        slat, slon, _ = enu2geodetic(0.0, staging_north_m, 0.0, launch[0], launch[1], 584.0)
+        items.append(MissionItem(seq=len(items), command=17, param3=-radius_m / n, x=deg_to_e7(slat),
+                                 y=deg_to_e7(slon), z=100.0))
+        release_seq = len(items)
+    items.append(MissionItem(seq=len(items), command=17, param3=-radius_m,
                              x=deg_to_e7(clat), y=deg_to_e7(clon), z=100.0))
     aircraft, schedule = [], []
     for i in range(n):
@@ -145,12 +159,17 @@ def make_start_plan_dir(root, n: int = 5, autopilot: str = "ardupilot", launch=L
                          "phase_rad": (-2 * math.pi * i / n) % (2 * math.pi),
                          "entry_offset_s": i * lap_s / n,
                          "airspeed_min_mps": limits_mps[0], "airspeed_max_mps": limits_mps[1]})
-        schedule.append({"name": name, "start_s": i * lap_s / n, "release_s": None, "release_seq": None,
-                         "first_entry_s": 100.0 + i * lap_s / n})
+        if release_seq is None:
+            schedule.append({"name": name, "start_s": i * lap_s / n, "release_s": None, "release_seq": None,
+                             "first_entry_s": 100.0 + i * lap_s / n})
+        else:
+            schedule.append({"name": name, "start_s": 0.0, "release_s": release_at_s + i * lap_s / n,
+                             "release_seq": release_seq, "first_entry_s": release_at_s + 60 + i * lap_s / n})
     plan = {"launch_lat_deg": launch[0], "launch_lon_deg": launch[1], "launch_alt_amsl_m": 584.0,
             "convoy_lat_deg": vlat, "convoy_lon_deg": vlon, "sensor_radius_m": sensor_radius_m,
             "lap_s": lap_s, "direction": "ccw", "wind": None,
-            "missions": {"timing": "mission", "t_entry_s": 0.0, "lap_s": lap_s}, "schedule": schedule,
+            "missions": {"timing": "mission" if release_seq is None else "release", "t_entry_s": 0.0,
+                         "lap_s": lap_s}, "schedule": schedule,
             "aircraft": aircraft}
     (root / "plan.json").write_text(json.dumps(plan, indent=1))
     return root

@@ -70,3 +70,30 @@ def test_missions_only_go_to_the_addressed_system():
 def test_mavsdk_backend_refuses_signing():
     with pytest.raises(SigningError, match="MAVSDK has no MAVLink 2 signing"):
         MavsdkBackend(["udpout:127.0.0.1:9"], signing_key=b"k" * 32)
+
+
+def _tcp_port() -> int:
+    import socket
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.mark.timeout(30)
+@pytest.mark.parametrize("kind", ["tcp", "udpin"])
+def test_other_connection_kinds(kind):
+    """tcp: (pymavlink client to a listening vehicle) and udpin: (we listen, the vehicle sends)."""
+    from link_peers import free_udp_port
+    if kind == "tcp":
+        port = _tcp_port()
+        url, ep = f"tcpin://127.0.0.1:{port}", f"tcp:127.0.0.1:{port}"
+    else:
+        port = free_udp_port()
+        url, ep = f"udpout://127.0.0.1:{port}", f"udpin:127.0.0.1:{port}"
+    items = circle_mission(6)
+    with mavsdk_vehicle(9, url=url, endpoint=ep) as v:
+        with PymavlinkBackend([ep]) as be:
+            veh = be.vehicles([9], timeout_s=8)[9]
+            veh.upload(items)
+            assert same_mission(items, veh.download(), "px4") is None
+        assert len(v.wait_mission()[1].mission_items) == 6

@@ -106,3 +106,16 @@ def test_start_cli_end_to_end(tmp_path, capsys):
         assert main(["start", str(plan), *args, "--duration", "130", "--keep-phase"]) == 0
     out = capsys.readouterr().out
     assert "entry spacing uav1 -> uav2: planned 21.4 s, measured 2" in out
+
+
+@pytest.mark.timeout(60)
+def test_release_from_staging_hold_keeps_planned_spacing(tmp_path):
+    """Release timing (form b): all take off together and hold; the ground releases each to its
+    circle (MISSION_SET_CURRENT release_seq) on schedule."""
+    plan = make_start_plan_dir(tmp_path / "plan", n=2, autopilot="px4", staging_north_m=400.0)
+    with Fleet(count=2, autopilot="px4", speedup=SPEEDUP) as fleet:
+        assert upload_fleet(plan, fleet.endpoints, progress=False).ok
+        rep = start_fleet(plan, fleet.endpoints, duration_s=200, out=io.StringIO())
+    assert all(s.released and not s.error for s in rep.statuses)
+    (a, b, planned, measured), = rep.entry_spacing()
+    assert abs(measured - planned) < 1.0, (planned, measured)
