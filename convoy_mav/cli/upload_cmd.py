@@ -31,7 +31,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--timeout", type=float, default=5.0, metavar="S",
                    help="seconds to wait for each vehicle's HEARTBEAT (default 5)")
     p.add_argument("--dry-run", action="store_true",
-                   help="show what would be sent to whom; write nothing to any vehicle")
+                   help="show what would be sent to whom and run the checks; write nothing to any "
+                        "vehicle (only heartbeats and read-only requests such as HOME_POSITION are sent)")
 
 
 def run(args: argparse.Namespace) -> int:

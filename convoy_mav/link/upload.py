@@ -221,7 +221,7 @@ def _describe(items: list[MissionItem] | tuple[MissionItem, ...]) -> str:
 
 
 def _run_vehicle(ac: AircraftMission, v, pm: PlanMissions, out: VehicleOutcome, attempts: int,
-                 bar: Callable[[str, int, int], None]) -> None:
+                 bar: Callable[[str, int, int], None], abort: threading.Event) -> None:
     t0 = time.monotonic()
     items = list(ac.items)
     try:
@@ -243,6 +243,9 @@ def _run_vehicle(ac: AircraftMission, v, pm: PlanMissions, out: VehicleOutcome, 
         return
     first_error = ""
     for attempt in range(1, attempts + 1):
+        if abort.is_set():
+            first_error = first_error or "interrupted (Ctrl-C)"
+            break
         out.attempts = attempt
         try:
             v.upload(items, lambda d, n: bar(f"upload #{attempt}", d, n))
@@ -324,6 +327,7 @@ def upload_fleet(plan_dir: str | Path, connections: list[str], *, backend: str =
             return report
         bars = _Bars([ac.name for ac in pm.aircraft], bool(progress))
         threads = []
+        abort = threading.Event()
         try:
             for ac in pm.aircraft:
                 v = vehicles[mapping[ac.name]]
@@ -331,12 +335,22 @@ def upload_fleet(plan_dir: str | Path, connections: list[str], *, backend: str =
                 report.outcomes.append(o)
                 t = threading.Thread(target=_run_vehicle, name=f"upload {ac.name}",
                                      args=(ac, v, pm, o, attempts,
-                                           lambda ph, d, n, name=ac.name: bars.update(name, ph, d, n)),
+                                           lambda ph, d, n, name=ac.name: bars.update(name, ph, d, n),
+                                           abort),
                                      daemon=True)
                 threads.append(t)
                 t.start()
-            for t in threads:
-                t.join()
+            try:
+                for t in threads:
+                    t.join()
+            except KeyboardInterrupt:
+                # stopping now could leave an ArduPilot holding half a mission: no new attempts,
+                # but let each vehicle finish its transfer or get its backup back
+                abort.set()
+                print("interrupted: finishing the transfers in progress and restoring backups "
+                      "(Ctrl-C again to abandon them)", file=sys.stderr)
+                for t in threads:
+                    t.join()
         finally:
             bars.close()
     return report

@@ -40,7 +40,7 @@ def test_ack_code_is_a_typed_error_from_both_backends(backend):
 
 
 @pytest.mark.timeout(40)
-def test_refused_ardupilot_upload_is_restored_without_retrying(tmp_path):
+def test_refused_ardupilot_upload_is_restored_without_retrying(tmp_path, capsys):
     plan = make_plan_dir(tmp_path / "plan", [("uav1", 1)], "ardupilot", n_items=8)
     from convoy_mav.formats import waypoints
     items = waypoints.loads((plan / "uav1.waypoints").read_text())
@@ -55,6 +55,12 @@ def test_refused_ardupilot_upload_is_restored_without_retrying(tmp_path):
         assert "MAV_MISSION_UNSUPPORTED_FRAME (2)" in o.reason
         assert "restored" in o.holds                              # ArduPilot had started overwriting
         assert same_mission(old, held(fleet.vehicles[0]), "ardupilot") is None
+        # the command: non-zero, one line naming the vehicle, why, and what it now holds
+        from convoy_mav.cli import main
+        assert main(["upload", str(plan), "--connect", fleet.endpoints[0]]) == 1
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith("convoy-mav upload: error: uav1 (sysid 1) failed: ")
+        assert "MAV_MISSION_UNSUPPORTED_FRAME" in err[0] and "it now holds its previous mission (12 items)" in err[0]
 
 
 @pytest.mark.timeout(60)
