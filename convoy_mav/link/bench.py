@@ -168,8 +168,11 @@ def run_mavproxy(fleet, items, autopilot, workdir: Path) -> tuple[float, int, st
 
         def one(p: _MavProxy):
             start = p.command(f"wp load {wp}")
-            if p.wait_for(("MISSION_ACK: TYPE_MISSION: ACCEPTED", "Flight plan received"), start, 60) is None:
-                return "wp load: no MISSION_ACK ACCEPTED within 60 s"
+            i = p.wait_for(("Sent all", "MISSION_ACK: TYPE_MISSION: ACCEPTED"), start, 60)
+            if i is None:
+                return "wp load: not all items sent within 60 s"
+            # the ACK may be lost on a lossy link (MAVProxy then says nothing more): wp list decides
+            p.wait_for(("MISSION_ACK: TYPE_MISSION: ACCEPTED", "Flight plan received"), start, 1.5)
             start = p.command("wp list")
             i = p.wait_for(("Saved ",), start, 60)
             if i is None:

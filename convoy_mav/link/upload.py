@@ -220,6 +220,13 @@ def _describe(items: list[MissionItem] | tuple[MissionItem, ...]) -> str:
     return f"{len(items)} items"
 
 
+def _holds(old: list[MissionItem], now: list[MissionItem], autopilot: str) -> bool:
+    """The vehicle holds `old` (an empty ArduPilot mission still reads back its home slot)."""
+    if not old:
+        return len(now) <= (1 if autopilot == "ardupilot" else 0)
+    return same_mission(old, now, autopilot) is None
+
+
 def _run_vehicle(ac: AircraftMission, v, pm: PlanMissions, out: VehicleOutcome, attempts: int,
                  bar: Callable[[str, int, int], None], abort: threading.Event) -> None:
     t0 = time.monotonic()
@@ -263,27 +270,26 @@ def _run_vehicle(ac: AircraftMission, v, pm: PlanMissions, out: VehicleOutcome, 
                 break
         except ConvoyMavError as exc:
             first_error = first_error or str(exc)
-    # 4. restore
+    # 4. restore (as many tries as the upload had: the link may still be poor)
     out.status, out.reason = "failed", first_error
     bar("restoring", 0, 1)
-    try:
-        now = v.download()
-        if same_mission(old, now, ac.autopilot) is None:
-            out.holds = f"its previous mission ({_describe(old)}), unchanged"
-        else:
+    out.holds = f"UNKNOWN items; backup at {out.backup}"
+    for attempt in range(attempts):
+        try:
+            now = v.download()
+            if _holds(old, now, ac.autopilot):
+                out.holds = (f"its previous mission ({_describe(old)}), "
+                             + ("unchanged" if attempt == 0 else f"restored from {out.backup}"))
+                break
             if old:
                 v.upload(old, lambda d, n: bar("restoring", d, n))
             else:
                 v.clear()
-            now = v.download()
-            diff = same_mission(old, now, ac.autopilot) if old else (
-                None if len(now) <= (1 if ac.autopilot == "ardupilot" else 0) else "not empty")
-            if diff is None:
+            if _holds(old, v.download(), ac.autopilot):
                 out.holds = f"its previous mission ({_describe(old)}), restored from {out.backup}"
-            else:
-                out.holds = f"UNKNOWN items ({diff}); backup at {out.backup}"
-    except ConvoyMavError as exc:
-        out.holds = f"UNKNOWN items (restore failed: {exc}); backup at {out.backup}"
+                break
+        except ConvoyMavError as exc:
+            out.holds = f"UNKNOWN items (restore failed: {exc}); backup at {out.backup}"
     out.elapsed_s = time.monotonic() - t0
     bar("failed", 0, 1)
 
