@@ -2,28 +2,15 @@
 
 from __future__ import annotations
 
-import socket
 from pathlib import Path
 
 import pytest
+from sitl_net import free_tcp_port, free_udp_port  # noqa: F401  (re-exported for fixtures)
 
 REPO = Path(__file__).resolve().parents[1]
 MISSIONS = REPO / "missions"
 SHARED = REPO.parent / "shared"
 ARDUPLANE_LOGS = SHARED / "data" / "arduplane"
-
-
-def free_udp_port() -> int:
-    """A UDP port on 127.0.0.1 that is free right now."""
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def free_tcp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @pytest.fixture

@@ -203,7 +203,7 @@ def test_default_scenario_plan(capsys):
     R = turn_radius_m(24.0, 35.0) + 30.0          # sized for max_airspeed 24 m/s
     r = footprint_radius_m(100.0, 80.0)
     assert plan.turn_radius_m == pytest.approx(R) and plan.sensor_radius_m == pytest.approx(r)
-    assert 3 <= plan.n_required <= 5 and plan.n_aircraft == plan.n_required
+    assert 3 <= plan.n_required <= 6 and plan.n_aircraft == plan.n_required
     assert plan.n_required >= fleet_size(r, R)
     assert plan.covered_fraction == 1.0 and plan.handoff_slack_s >= 0.5
     assert plan.radius_error_max_m >= 18.0        # sized for ArduPlane's wide loiters

@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 from sim_helpers import Gcs
 
-from conftest import free_udp_port
+from sitl_net import free_udp_port
 
 CLI = [sys.executable, "-m", "convoy_mav"]
 
