@@ -4,10 +4,11 @@ Choices (stated, configurable in `Timeouts`):
 - Upload: MISSION_COUNT is resent every `count_timeout_s` (0.6 s; the DG default is 1.5 s, but
   then every lost COUNT costs 1.5 s) until the first request. After that the vehicle drives the
   transfer and re-requests by itself (ArduPilot ~1 s, PX4 250 ms); if nothing arrives for the
-  retransmission timeout we re-send the last requested item (in case it was lost) and send the
-  next one unasked (in case the request for it was lost: a vehicle takes the item it expects
-  whether or not its request got through, and ignores or NACKs any other), which on a lossy link
-  saves most of the vehicle's own re-request time. After the last item the ACK is awaited through
+  retransmission timeout we re-send the last requested item (in case it was lost) and the items
+  after it that we already sent, plus one more each time (at most SEND_AHEAD_MAX ahead), in case
+  the vehicle's requests were lost: a vehicle takes the item it expects whether or not its request
+  got through, and ignores or NACKs any other. On a lossy link this saves most of the vehicle's
+  own re-request time (ArduPilot waits about 1 s). After the last item the ACK is awaited through
   the same retries; if it never comes, the verifying download decides. Both MISSION_REQUEST
   (ArduPilot) and MISSION_REQUEST_INT are answered with MISSION_ITEM_INT. A request for an older
   seq than the newest requested is a stale or reordered duplicate and ignored; a repeat of the
@@ -40,6 +41,7 @@ from convoy_mav.link.errors import CommandError, MissionAckError, MissionTimeout
 from convoy_mav.missions.items import MISSION_TYPE_MISSION, MissionItem
 
 ACCEPTED = 0
+SEND_AHEAD_MAX = 4               # upload: items sent unasked beyond the last request, at most
 INVALID_SEQUENCE = 13
 DENIED = 14
 OPERATION_CANCELLED = 15
@@ -74,9 +76,9 @@ class _Rto:
     """Retransmission timeout from measured exchange times (as TCP does, Karn's rule: only
     exchanges without a resend are sampled): min(ceiling, max(floor, 4 x smoothed RTT))."""
 
-    def __init__(self, ceiling_s: float, floor_s: float = 0.08):
+    def __init__(self, ceiling_s: float, floor_s: float = 0.08, srtt: float | None = None):
         self.ceiling_s, self.floor_s = ceiling_s, floor_s
-        self.srtt: float | None = None
+        self.srtt: float | None = srtt
 
     def sample(self, rtt_s: float) -> None:
         self.srtt = rtt_s if self.srtt is None else 0.8 * self.srtt + 0.2 * rtt_s
@@ -112,6 +114,7 @@ class MissionClient:
         self.compid = compid
         self.t = timeouts
         self.window = max(1, window)
+        self._srtt: float | None = None     # smoothed exchange time, carried between transfers
 
     # -- upload -----------------------------------------------------------------------------
     def upload(self, items: list[MissionItem], progress: Progress | None = None,
@@ -134,13 +137,21 @@ class MissionClient:
             denied = None
             last_progress = time.monotonic()
             progress_at = last_progress      # last time the transfer moved forward
-            rto = _Rto(self.t.item_timeout_s)
+            rto = _Rto(self.t.item_timeout_s, srtt=self._srtt)
+            count_rto = _Rto(self.t.count_timeout_s, srtt=self._srtt)
             clean = True                # no resend since the last request (Karn's rule)
             while True:
-                wait = self.t.count_timeout_s if newest < 0 else rto.timeout_s
+                self._srtt = rto.srtt
+                wait = count_rto.timeout_s if newest < 0 else rto.timeout_s
                 msg = inbox.get(max(0.0, last_progress + wait - time.monotonic()))
                 if msg is None:
                     tries += 1
+                    if tries > self.t.retries and sent_max == n - 1:
+                        # every item sent and the tail resent `retries` times with no answer: most
+                        # likely the vehicle finished and its ACK was lost (a finished vehicle
+                        # ignores further items); the verifying download decides, no need to wait
+                        # out the patience
+                        return UploadResult(n, False, resent, time.monotonic() - t0)
                     if tries > self.t.retries and time.monotonic() - progress_at > self.t.patience_s:
                         if sent_max == n - 1:
                             # every item sent, no ACK heard: the verifying download decides
@@ -157,11 +168,13 @@ class MissionClient:
                         # either our item or the vehicle's next request was lost: resend the item,
                         # and send the next one too (the vehicle takes the item it expects whether
                         # or not its request got through; an unexpected one it ignores or NACKs)
-                        self._send_item(items[newest])
+                        # the vehicle may also be further on (it took items sent ahead and its
+                        # requests were lost): each silent timeout sends one more item ahead
+                        top = min(n - 1, max(sent_max, newest) + 1, newest + SEND_AHEAD_MAX)
+                        for k in range(newest, top + 1):
+                            self._send_item(items[k])
                         resent += 1
-                        if newest + 1 < n:
-                            self._send_item(items[newest + 1])
-                            sent_max = max(sent_max, newest + 1)
+                        sent_max = max(sent_max, top)
                     last_progress = time.monotonic()
                     continue
                 if getattr(msg, "mission_type", 0) != mission_type:
@@ -216,9 +229,13 @@ class MissionClient:
             req_list = lambda mav: mav.mission_request_list_send(self.sysid, self.compid, mission_type)  # noqa: E731
             count = None
             denied = None
-            for tries in range(1, self.t.retries + 2):
+            list_rto = _Rto(self.t.count_timeout_s, srtt=self._srtt)
+            started = time.monotonic()
+            tries = 0
+            while time.monotonic() - started <= self.t.patience_s or tries <= self.t.retries:
+                tries += 1
                 self.link.send(req_list)
-                deadline = time.monotonic() + self.t.count_timeout_s
+                deadline = time.monotonic() + list_rto.timeout_s
                 while count is None:
                     msg = inbox.get(deadline - time.monotonic())
                     if msg is None:
@@ -236,8 +253,8 @@ class MissionClient:
             if count is None:
                 if denied is not None:
                     raise MissionAckError(self.sysid, "download", denied)
-                raise MissionTimeoutError(self.sysid, "download", "MISSION_COUNT", self.t.retries + 1,
-                                          self.t.count_timeout_s)
+                raise MissionTimeoutError(self.sysid, "download", "MISSION_COUNT", tries,
+                                          list_rto.timeout_s)
             got = self._download_items(inbox, count, mission_type, progress)
             for _ in range(3):
                 self.link.send(lambda mav: mav.mission_ack_send(self.sysid, self.compid, ACCEPTED,
@@ -254,7 +271,7 @@ class MissionClient:
         tries: dict[int, int] = {}
         first_at: dict[int, float] = {}
         next_seq = 0
-        rto = _Rto(self.t.download_item_timeout_s)
+        rto = _Rto(self.t.download_item_timeout_s, srtt=self._srtt)
         while len(got) < count:
             now = time.monotonic()
             while len(sent_at) < self.window and next_seq < count:
@@ -285,6 +302,7 @@ class MissionClient:
             elif mt == "MISSION_ACK" and msg.type not in (ACCEPTED, INVALID_SEQUENCE, OPERATION_CANCELLED,
                                                           DENIED):
                 raise MissionAckError(self.sysid, "download", msg.type, min(sent_at, default=None))
+        self._srtt = rto.srtt
         return [got[i] for i in range(count)]
 
     def _request_item(self, seq: int, mission_type: int) -> None:
