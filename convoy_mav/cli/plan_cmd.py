@@ -95,16 +95,17 @@ def run(args: argparse.Namespace) -> int:
     from convoy_mav.scenario import load_scenario
 
     plan = make_plan(load_scenario(args.scenario))
+    # write first: a reader that stops early (`| head`) must not cost the files
+    if args.out:
+        from convoy_mav.export import write_plan_dir
+
+        write_plan_dir(plan, Path(args.out))
     for w in plan.warnings:
         print(f"convoy-mav plan: warning: {w}", file=sys.stderr)
     if args.json:
         print(json.dumps(plan.to_dict(), indent=2, allow_nan=False))
     else:
         print(format_plan(plan))
-    if args.out:
-        from convoy_mav.export import write_plan_dir  # written by the missions engineer
-
-        write_plan_dir(plan, Path(args.out))
-        if not args.json:
+        if args.out:
             print(f"wrote {args.out}")
     return 0

@@ -47,12 +47,13 @@ def test_default_scenario_holds_the_plan(default_run):
 
 def test_telemetry_log_reads_back_with_pymavlink(default_run):
     _, out = default_run
+    planned = {a["sysid"] for a in json.loads((out / "plan" / "plan.json").read_text())["aircraft"]}
     log = mavutil.mavlink_connection(str(out / "telemetry.tlog"))
     sysids, n = set(), 0
     while (m := log.recv_match(type="GLOBAL_POSITION_INT")) is not None:
         sysids.add(m.get_srcSystem())
         n += 1
-    assert sysids == {1, 2, 3, 4, 5} and n > 500
+    assert sysids == planned and n > 200 * len(planned)
 
 
 def test_late_aircraft_without_phase_keeping_is_caught(tmp_path):

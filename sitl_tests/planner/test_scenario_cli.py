@@ -307,3 +307,19 @@ def test_out_writes_the_plan_directory(tmp_path, capsys):
     plan = make_plan(load_scenario(MISSIONS / "px4.toml"))
     assert len(doc["aircraft"]) == plan.n_aircraft
     assert all((out / f"{a.name}.waypoints").is_file() for a in plan.aircraft)
+
+
+def test_plan_out_survives_a_reader_that_stops_early(tmp_path):
+    """`convoy-mav plan ... --out DIR | head -2`: no traceback, and DIR is written anyway."""
+    import subprocess
+    import sys
+
+    out = tmp_path / "p"
+    proc = subprocess.Popen([sys.executable, "-m", "convoy_mav", "plan", str(MISSIONS / "default.toml"),
+                             "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc.stdout.close()       # the reader goes away before the plan is printed, as `head` may
+    err = proc.stderr.read().decode()
+    proc.wait(timeout=60)
+    assert "Traceback" not in err
+    assert proc.returncode in (0, 141)
+    assert (out / "plan.json").is_file() and (out / "uav1.waypoints").is_file()
