@@ -230,7 +230,9 @@ def main(argv=None) -> int:
                 with Fleet(count=count, autopilot=args.autopilot, loss=loss, seed=count) as fleet:
                     rtt = round_trip_s(fleet)
                     floor = 2 * (n + 1) * rtt
-                    rows.append((f"{loss:.0%}", count, "floor 2(n+1) x RTT", floor, count, f"RTT {rtt * 1e3:.2f} ms"))
+                    rows.append((f"{loss:.0%}", count, "floor 2(n+1) x RTT", floor, None,
+                                 f"RTT {rtt * 1e3:.2f} ms; upload alone (n+1) x RTT = {(n + 1) * rtt:.3f} s; "
+                                 f"loss adds retries"))
                     for b in backends:
                         tag += 1
                         items = bench_mission(args.autopilot, n, tag)
@@ -253,7 +255,8 @@ def main(argv=None) -> int:
           f"(fake vehicles, loopback UDP, {os.cpu_count()} CPUs)")
     print(f"{'loss':>5} {'vehicles':>8}  {'method':<20} {'time_s':>8}  {'verified':>8}  note")
     for loss, count, b, dt, ok, note in rows:
-        print(f"{loss:>5} {count:>8}  {b:<20} {dt:8.3f}  {ok:>4}/{count:<3}  {note}")
+        verified = "-".center(8) if ok is None else f"{ok:>4}/{count:<3}"
+        print(f"{loss:>5} {count:>8}  {b:<20} {dt:8.3f}  {verified}  {note}")
     return 0
 
 

@@ -76,6 +76,9 @@ class AircraftTiming:
     first_entry_s: float | None  # planned first entry into the convoy disk
     airspeed_min_mps: float
     airspeed_max_mps: float
+    anchor_t_s: float | None = None    # timeline: first entry, s after T0 ...
+    anchor_rad: float | None = None    # ... at this angle about the centre
+    lap_flown_s: float | None = None   # timeline: lap of the circle the autopilot will fly
 
 
 @dataclass(frozen=True)
@@ -95,6 +98,17 @@ def _need(d: dict, key: str, where: str):
     if d.get(key) is None:
         raise LinkError(f"plan.json: {where}.{key} missing; expected a plan written by `convoy-mav plan --out`")
     return d[key]
+
+
+def _timeline_anchor(ac: dict) -> dict:
+    """First entry (time, angle) and flown lap from the aircraft's mission timeline, if any."""
+    entries = ((ac.get("timeline") or {}).get("entry_times_s")) or []
+    if len(entries) < 2 or ac.get("entry_lat_deg") is None:
+        return {}
+    e, n, _ = geodetic2enu(float(ac["entry_lat_deg"]), float(ac["entry_lon_deg"]), 0.0,
+                           float(ac["center_lat_deg"]), float(ac["center_lon_deg"]), 0.0)
+    return {"anchor_t_s": float(entries[0]), "anchor_rad": math.atan2(n, e) % TWO_PI,
+            "lap_flown_s": float(entries[1]) - float(entries[0])}
 
 
 def timing_from_plan(plan: dict, mapping: dict[str, int]) -> FleetTiming:
@@ -121,7 +135,8 @@ def timing_from_plan(plan: dict, mapping: dict[str, int]) -> FleetTiming:
             release_seq=int(r["release_seq"]) if timing == "release" and r.get("release_seq") is not None else None,
             first_entry_s=float(r["first_entry_s"]) if r.get("first_entry_s") is not None else None,
             airspeed_min_mps=float(ac.get("airspeed_min_mps") or sc_ac.get("min_airspeed_mps") or 0.9 * v),
-            airspeed_max_mps=float(ac.get("airspeed_max_mps") or sc_ac.get("max_airspeed_mps") or 1.1 * v)))
+            airspeed_max_mps=float(ac.get("airspeed_max_mps") or sc_ac.get("max_airspeed_mps") or 1.1 * v),
+            **_timeline_anchor(ac)))
     if not out:
         raise LinkError("plan.json: aircraft list is empty")
     lap_s = float(_need(plan, "lap_s", "plan"))
@@ -137,31 +152,42 @@ def timing_from_plan(plan: dict, mapping: dict[str, int]) -> FleetTiming:
 
 
 class _Track:
-    """Planned angle vs time on one circle; wind-aware through the planner's CircleTrack."""
+    """Planned angle vs mission time on one circle, wind-aware through the planner's CircleTrack.
+
+    Anchored where the plan says the aircraft is: at circle time 0 (T0 + t_entry_s) at
+    `phase_rad`, turning at the plan's lap; or, when plan.json carries the mission timeline
+    (its first entries into the convoy disk, computed for the radius the autopilot will really
+    fly), at its first entry point at its first entry time, turning at the timeline's lap."""
 
     def __init__(self, a: AircraftTiming, ft: FleetTiming):
         self.a = a
-        self.lap_s = ft.lap_s
+        self.anchor_t_s = a.anchor_t_s if a.anchor_t_s is not None else ft.t_entry_s
+        self.anchor_rad = a.anchor_rad if a.anchor_rad is not None else a.phase_rad
         self._ct = None
+        lap = ft.lap_s
         if ft.wind_e_mps or ft.wind_n_mps:
             from convoy_mav.planner.wind import CircleTrack
             self._ct = CircleTrack(0.0, 0.0, a.radius_m, a.direction, a.airspeed_mps, ft.wind_e_mps,
                                    ft.wind_n_mps)
-            self.lap_s = self._ct.lap_s
+            lap = self._ct.lap_s
+        self.lap_s = a.lap_flown_s or lap
+        self._stretch = self.lap_s / lap       # flown lap / modelled lap (a bigger flown circle)
 
-    def planned_angle(self, t_plan_s: float) -> float:
+    def planned_angle(self, t_s: float) -> float:
+        """Planned angle (rad, ENU) `t_s` seconds after T0."""
+        dt = t_s - self.anchor_t_s
         if self._ct is not None:
-            return self._ct.angle_after(self.a.phase_rad, t_plan_s)
-        return (self.a.phase_rad + self.a.direction * TWO_PI * t_plan_s / self.lap_s) % TWO_PI
+            return self._ct.angle_after(self.anchor_rad, dt / self._stretch)
+        return (self.anchor_rad + self.a.direction * TWO_PI * dt / self.lap_s) % TWO_PI
 
-    def ahead_s(self, actual_angle: float, t_plan_s: float) -> float:
+    def ahead_s(self, actual_angle: float, t_s: float) -> float:
         """Seconds the aircraft is ahead (+) / behind (-) of its planned point on the circle."""
-        planned = self.planned_angle(t_plan_s)
+        planned = self.planned_angle(t_s)
         sweep = _wrap_pi(self.a.direction * (actual_angle - planned))
         if self._ct is not None:
             if sweep >= 0:
-                return self._ct.time_s(planned, sweep)
-            return -self._ct.time_s(actual_angle, -sweep)
+                return self._ct.time_s(planned, sweep) * self._stretch
+            return -self._ct.time_s(actual_angle, -sweep) * self._stretch
         return sweep / TWO_PI * self.lap_s
 
 
@@ -439,7 +465,7 @@ def start_fleet(plan_dir: str | Path, connections: list[str], *, sysid_map: dict
                     if not on_circle:
                         s.ahead_s = None       # still en route to its circle
                         continue
-                    s.ahead_s = tracks[a.name].ahead_s(math.atan2(n, e) % TWO_PI, t_s - ft.t_entry_s)
+                    s.ahead_s = tracks[a.name].ahead_s(math.atan2(n, e) % TWO_PI, t_s)
                     report.samples.append((t_s, a.name, s.ahead_s))
                     fresh.append(a)
                 if keep_phase and fresh:
