@@ -425,7 +425,7 @@ def start_fleet(plan_dir: str | Path, connections: list[str], *, sysid_map: dict
                 s.error = str(exc)
 
         def spawn(name, what, flag):
-            th = threading.Thread(target=act, args=(name, what, flag), daemon=True, name=f"{flag} {name}")
+            th = threading.Thread(target=act, args=(name, what, flag), daemon=True, name=f"{flag or 'speed'} {name}")
             th.start()
             actions.append(th)
 
