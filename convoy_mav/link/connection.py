@@ -240,7 +240,10 @@ class Link:
             return
         self.received += 1
         if self.on_message is not None:
-            self.on_message(msg)
+            try:
+                self.on_message(msg)
+            except Exception:       # a broken recorder must not stop the link's reader thread
+                pass
         now = time.monotonic()
         src = msg.get_srcSystem()
         self._latest[(src, mtype)] = (msg, now)
