@@ -78,6 +78,15 @@ def eas2tas_at(alt_amsl_m: float, air_temp_c: float) -> float:
     return math.sqrt(1.225 / (p / (287.053 * (air_temp_c + 273.15))))
 
 
+def _launch_heading_deg(plan) -> float | None:
+    """The heading every aircraft is launched on, when the plan or scenario states one
+    (plan.launch_heading_deg or [launch] heading_deg); None: each is lined up on its own."""
+    h = getattr(plan, "launch_heading_deg", None)
+    if h is None:
+        h = _get(plan.scenario, "launch.heading_deg")
+    return None if h is None else float(h) % 360.0
+
+
 def options_from_plan(plan, *, air_temp_c: float | None = None, **overrides) -> tl.Options:
     """Builder options from the plan's scenario (wind, separation, takeoff), the true-airspeed
     factor at the flight altitude (ISA, or ISA pressure at air_temp_c when the temperature is
@@ -95,6 +104,7 @@ def options_from_plan(plan, *, air_temp_c: float | None = None, **overrides) -> 
         turn_radius_m=min_turn_radius_m(plan),
         eas2tas=k,
         ardupilot_radius_scale=k_isa * k_isa,
+        launch_heading_deg=_launch_heading_deg(plan),
     )
     kw.update(overrides)
     return tl.Options(**kw)
@@ -119,22 +129,40 @@ def _dialect(ap):
     return d
 
 
+# FW_R_LIM default: the roll limit of PX4's turn after take-off (its NPFG is not L1; the L1
+# capture in timeline.line_capture stands in for it)
+PX4_ROLL_LIMIT_DEG = 50.0
 JOIN_TRIES = 24   # join times tried per aircraft, spread over one lap before the common join
+# With a common launch heading, the first join whose leg after take-off turns at most this much:
+# the leg's time depends on the climb-out length as d * (1 - cos turn) (timeline._climbout), so
+# large turns make the timeline depend on the least certain part of the take-off.
+LAUNCH_TURN_MAX_DEG = 60.0
 
 
 def _flight(plan, ap, opts: tl.Options, t_join: float, transit_alt: float) -> tl.Flight:
     """The aircraft's flight joining its slot at t_join or up to one lap earlier: the join point
     moves round the circle with the join time, which changes the staging geometry; the first
-    one with a safe exit arc wins."""
+    one with a safe exit arc wins (with a common launch heading: the first that also turns at
+    most LAUNCH_TURN_MAX_DEG after take-off and reaches its layer before staging, else the one
+    turning least)."""
     last = None
+    found: list[tl.Flight] = []
     for j in range(JOIN_TRIES):
         try:
-            return _flight_at(plan, ap, opts, t_join - j * plan.lap_s / JOIN_TRIES, transit_alt,
-                              entries_after_s=t_join)
+            f = _flight_at(plan, ap, opts, t_join - j * plan.lap_s / JOIN_TRIES, transit_alt,
+                           entries_after_s=t_join)
         except MissionError as exc:
             if "cannot reach" not in str(exc):
                 raise
             last = exc
+            continue
+        if f.launch_heading_deg is None or (f.climb_short_m == 0.0
+                                            and abs(f.launch_turn_deg) <= LAUNCH_TURN_MAX_DEG):
+            return f
+        found.append(f)
+    if found:
+        # launched on a common heading and no join within the turn limit: the smallest turn
+        return min(found, key=lambda f: (f.climb_short_m > 0, round(abs(f.launch_turn_deg), 1)))
     raise last
 
 
@@ -145,6 +173,8 @@ def _flight_at(plan, ap, opts: tl.Options, t_join: float, transit_alt: float,
                            f"aircraft's turn radius {opts.turn_radius_m:.1f} m; expected >= it")
     scale = opts.ardupilot_radius_scale if ap.autopilot == "ardupilot" else 1.0
     opts = replace(opts, radius_scale=scale)
+    if ap.autopilot == "px4" and opts.launch_turn_roll_deg == tl.Options.launch_turn_roll_deg:
+        opts = replace(opts, launch_turn_roll_deg=PX4_ROLL_LIMIT_DEG)
     return tl.plan_flight(index=ap.index, name=ap.name, launch=_launch_enu(plan),
                           circle_center=(ap.center_e_m, ap.center_n_m),
                           circle_radius_m=_dialect(ap).commanded_radius_m(ap.radius_m),

@@ -43,6 +43,16 @@ from ISA at the flight altitude). The lap grows or shrinks equally for every air
 shared circle, so the spacing stays lap/N; the planner's radius tolerance covers the coverage
 side. ArduPlane's few metres of extra tracking offset (measured) are not modelled.
 
+Launch heading. ArduPlane climbs out on the heading it is launched on (NAV_TAKEOFF's position is
+ignored), so the layout above holds only if every aircraft is lined up on its own
+Flight.takeoff_heading_deg. Launched otherwise, an aircraft flies a different first leg: flown by
+the simulated ArduPlane from a north-facing launch (the fake vehicles' default), the default
+scenario's uav6 (planned 85 deg) came 7 s late against the others, uav5 (54 deg) 1 s. With
+Options.launch_heading_deg (one heading for all: a runway or catapult) the timeline flies that
+instead (_climbout): the climb-out straight on the heading, then the L1 capture of the line to A
+(line_capture), and the builder prefers joins whose first leg turns little (build.py); flown the
+same way the relative entry errors were within 0.7 s.
+
 Frame: ENU metres about the convoy, angles CCW from east (radians); times in seconds after T0.
 """
 
@@ -92,6 +102,26 @@ class Options:
     eas2tas: float = 1.0                 # true / equivalent airspeed at the flight altitude (ISA)
     radius_scale: float = 1.0            # flown / commanded loiter radius of this aircraft
     ardupilot_radius_scale: float = 1.0  # ArduPlane's: eas2tas^2 (build sets radius_scale from it)
+    # The heading every aircraft is launched on (compass deg; one runway or catapult direction).
+    # None: each aircraft is lined up on its own Flight.takeoff_heading_deg (toward its staging
+    # arrival A), the operator's job. Given, the timeline flies what the autopilots do with it:
+    # ArduPlane climbs out on the launch heading (it ignores NAV_TAKEOFF's position), so the
+    # take-off item is placed on that heading for PX4 too; at the take-off altitude both turn
+    # onto the line to A (L1 line capture from the heading error, see _climbout).
+    launch_heading_deg: float | None = None
+    takeoff_ground_run_m: float = 41.0   # run to 5 m above the field (ArduPlane SITL logs, below)
+    takeoff_ground_run_s: float = 3.4
+    takeoff_climb_gradient: float = 0.4  # climb-out height gained per metre flown above 5 m (22 deg)
+    launch_turn_roll_deg: float = 45.0   # roll limit in the turn after take-off (ArduPlane
+                                         # ROLL_LIMIT_DEG default 45; build: PX4 FW_R_LIM 50)
+    turn_efficiency: float = 0.75        # V^2/r over g tan(roll) in a turn (ArduPlane SITL logs)
+    # Time the staging circle at the radius ArduPlane's L1 settles at (settled_loiter_radius_m)
+    # instead of commanded * radius_scale. Off by default: flown by the simulated ArduPlane it
+    # moved the relative entry errors by only 0.1-0.3 s (better in still air, worse in wind).
+    loiter_settles: bool = False
+    l1_period_s: float = 15.0            # NAVL1_PERIOD of ArduPilot SITL's plane.parm (firmware 17)
+    l1_damping: float = 0.75             # NAVL1_DAMPING default
+    roll_tau_s: float = 0.5              # RLL2SRV_TCONST default
 
 
 @dataclass(frozen=True)
@@ -138,12 +168,17 @@ class Flight:
     staging_cmd_radius_m: float = 0.0   # the radii to command (the flown ones are above)
     circle_cmd_radius_m: float = 0.0
     events: tuple[Event, ...] = field(default=())
+    launch_heading_deg: float | None = None   # Options.launch_heading_deg (None: lined up on A)
+    launch_turn_deg: float = 0.0    # course change after take-off onto the line to A (+ left)
 
     @property
     def takeoff_heading_deg(self) -> float:
-        """Compass heading of the planned takeoff run (launch -> takeoff point -> A). ArduPlane
-        climbs out on the heading it is launched on, so line the aircraft up with this; PX4 takes
-        off toward the NAV_TAKEOFF position, which lies on it."""
+        """Compass heading of the planned takeoff run. ArduPlane climbs out on the heading it is
+        launched on, so line the aircraft up with this; PX4 takes off toward the NAV_TAKEOFF
+        position, which lies on it. Without a launch heading it points at A (launch -> takeoff
+        point -> A); with one it is that heading."""
+        if self.launch_heading_deg is not None:
+            return self.launch_heading_deg % 360.0
         th = math.atan2(self.arrive[1] - self.launch[1], self.arrive[0] - self.launch[0])
         return (90.0 - math.degrees(th)) % 360.0
 
@@ -246,6 +281,125 @@ def first_entries(track: CircleTrack, phi_join: float, t_join: float, r_m: float
     return tuple(res[:count])
 
 
+@lru_cache(maxsize=8192)
+def line_capture(delta_cdeg: int, course_cdeg: int, airspeed_mps: float, wind_e_mps: float,
+                 wind_n_mps: float, period_s: float, damping: float, roll_limit_deg: float,
+                 turn_efficiency: float, roll_tau_s: float) -> tuple[float, float]:
+    """(seconds, metres along the line) until L1 has captured a straight line that the aircraft
+    starts on with its ground course `delta_cdeg` centi-degrees (CCW) off the line's course
+    `course_cdeg` (CCW from east), in a steady wind.
+
+    The waypoint law of ArduPlane's AP_L1_Control (update_waypoint; Park, Deyst & How 2004):
+    L1 = damping * period * V_g / pi, nu = nu2 + asin(xtrack / L1) (|asin arg| <= 0.7071,
+    |nu| <= 90 deg), lateral acceleration 4 damping^2 V_g^2 / L1 * sin(nu), limited by the roll
+    limit; the path curves at turn_efficiency * g * tan(roll), roll following its demand with a
+    first-order lag roll_tau_s (RLL2SRV_TCONST). Integrated at 20 Hz to within 0.5 m and 0.5 deg
+    of the line (at most 120 s). Cached on whole centi-degrees: every layout is a lookup.
+    """
+    g = 9.80665
+    c = math.radians(course_cdeg / 100.0)
+    # line frame: x along the line, y to its left; the wind in that frame
+    wx = wind_e_mps * math.cos(c) + wind_n_mps * math.sin(c)
+    wy = -wind_e_mps * math.sin(c) + wind_n_mps * math.cos(c)
+    delta = math.radians(delta_cdeg / 100.0)
+    # air heading whose ground course is delta off the line
+    psi = delta - math.asin(max(-1.0, min(1.0, (wy * math.cos(delta) - wx * math.sin(delta)) / airspeed_mps)))
+    x = y = 0.0
+    roll = 0.0
+    a_max = g * math.tan(math.radians(roll_limit_deg))
+    dt = 0.05
+    t = 0.0
+    while t < 120.0:
+        vx = airspeed_mps * math.cos(psi) + wx
+        vy = airspeed_mps * math.sin(psi) + wy
+        gs = max(math.hypot(vx, vy), 0.1)
+        chi = math.atan2(vy, vx)
+        if t > 0.5 and abs(y) < 0.5 and abs(chi) < math.radians(0.5):
+            return t, x
+        l1 = damping * period_s * gs / math.pi
+        nu = -chi - math.asin(max(-0.7071, min(0.7071, y / l1)))
+        nu = max(-0.5 * math.pi, min(0.5 * math.pi, nu))
+        a_cmd = 4.0 * damping * damping * gs * gs / l1 * math.sin(nu)      # + left (CCW)
+        roll_cmd = math.atan(max(-a_max, min(a_max, a_cmd)) / g)
+        roll += (roll_cmd - roll) * min(1.0, dt / roll_tau_s)
+        psi += turn_efficiency * g * math.tan(roll) / airspeed_mps * dt
+        x += vx * dt
+        y += vy * dt
+        t += dt
+    return t, x
+
+
+def settled_loiter_radius_m(aim_radius_m: float, speed_mps: float, opts: Options) -> float:
+    """Radius ArduPlane's L1 circle law (AP_L1_Control update_loiter: PD on the radial error with
+    Kx = (2 pi / NAVL1_PERIOD)^2 plus the centripetal term V^2 / r) settles at when the airframe
+    turns with only k = opts.turn_efficiency of the demanded acceleration: k (Kx e + V^2/r) = V^2/r
+    with e = r - R gives Kx r^2 - Kx R r - V^2 (1/k - 1) = 0. With k = 0.75 and NAVL1_PERIOD 15 s
+    this reproduces the real ArduPlane SITL logs in shared/data/arduplane (aim 151.5 / 201.9 m at
+    23.5 m/s -> 158.2 / 207.0 m; flown 158.1 / 206.9 m)."""
+    kx = (2.0 * math.pi / opts.l1_period_s) ** 2
+    c = speed_mps ** 2 * (1.0 / opts.turn_efficiency - 1.0) / kx
+    return 0.5 * (aim_radius_m + math.sqrt(aim_radius_m ** 2 + 4.0 * c))
+
+
+CAPTURE_STEP_DEG = 0.5      # heading-error grid of capture_interp
+CAPTURE_COURSE_STEP_DEG = 5.0   # line-course grid in wind (calm air: the course does not matter)
+
+
+def capture_interp(delta_rad: float, course_rad: float, V: float, wind: tuple[float, float],
+                   opts: Options) -> tuple[float, float]:
+    """line_capture on a 0.5 deg grid of heading errors, linearly interpolated (continuous in
+    the layout search), the course rounded to 5 deg in wind."""
+    calm = wind[0] == 0.0 and wind[1] == 0.0
+    c = 0 if calm else int(round(math.degrees(course_rad) / CAPTURE_COURSE_STEP_DEG) * CAPTURE_COURSE_STEP_DEG * 100)
+    x = math.degrees(delta_rad) / CAPTURE_STEP_DEG
+    i0 = math.floor(x)
+    w = x - i0
+    args = (round(V, 3), round(wind[0], 3), round(wind[1], 3), opts.l1_period_s, opts.l1_damping,
+            opts.launch_turn_roll_deg, opts.turn_efficiency, opts.roll_tau_s)
+    t0, x0 = line_capture(int(round(i0 * CAPTURE_STEP_DEG * 100)), c, *args)
+    t1, x1 = line_capture(int(round((i0 + 1) * CAPTURE_STEP_DEG * 100)), c, *args)
+    return t0 + w * (t1 - t0), x0 + w * (x1 - x0)
+
+
+def _climbout(launch: tuple[float, float], heading_deg: float, opts: Options, V: float,
+              wind: tuple[float, float], C: tuple[float, float], R_s: float, direction: int):
+    """Take-off on a given launch heading, then the leg to the staging circle (centre C).
+
+    Both autopilots climb out straight on the launch heading to the take-off altitude (ArduPlane
+    holds it; PX4 tracks the line to the NAV_TAKEOFF position, which is placed on it). The
+    horizontal run is the ground run plus the climb at the climb-out gradient, as ArduPlane SITL
+    flies it (shared/data/arduplane logs: 5 m above the field after 41 m / 3.3-3.4 s, 30 m after
+    102-104 m / 6.1-6.3 s, 60 m after 175 m / 9.2-9.3 s: 22 deg above 5 m). At the take-off
+    altitude the autopilot tracks the line from where it is to A (ArduPlane: no cross-track
+    from the take-off, AP_Mission next_wp_crosstrack false), which is the tangent from there to
+    the staging circle; it starts on that line with its launch heading, so the leg costs the L1
+    capture of a line from a heading error (line_capture) and then the rest of the line.
+    Returns dict(TK, t_to, A, t_arr) or None when the line is too short to capture.
+    """
+    th = math.radians(90.0 - heading_deg)
+    u = (math.cos(th), math.sin(th))
+    climb_m = max(0.0, opts.takeoff_alt_m - 5.0) / opts.takeoff_climb_gradient
+    d_run = opts.takeoff_ground_run_m + climb_m
+    TK = (launch[0] + d_run * u[0], launch[1] + d_run * u[1])
+    run_end = (launch[0] + opts.takeoff_ground_run_m * u[0], launch[1] + opts.takeoff_ground_run_m * u[1])
+    t_to = opts.takeoff_ground_run_s + line_time_s(run_end, TK, V, wind)
+    A = tangent_point(TK, C, R_s, direction)
+    if A is None:
+        return None
+    course = math.atan2(A[1] - TK[1], A[0] - TK[0])
+    gs_dir = groundspeed_mps(th, V, wind[0], wind[1])        # ground course on the launch heading
+    # ground course at take-off: the heading with the wind (the run is along the heading)
+    chi0 = math.atan2(V * math.sin(th) + wind[1], V * math.cos(th) + wind[0]) if gs_dir > 0 else th
+    delta = (chi0 - course + math.pi) % TWO_PI - math.pi
+    t_cap, x_cap = capture_interp(delta, course, V, wind, opts)
+    d_line = math.hypot(A[0] - TK[0], A[1] - TK[1])
+    if d_line < x_cap + 1.0:
+        return None
+    t_arr = t_to + t_cap + line_time_s((TK[0] + x_cap * math.cos(course), TK[1] + x_cap * math.sin(course)),
+                                       A, V, wind)
+    return dict(TK=TK, t_to=t_to, A=A, t_arr=t_arr, d_line=d_line, turn_rad=delta)
+
+
 def plan_flight(*, index: int, name: str, launch: tuple[float, float], circle_center: tuple[float, float],
                 circle_radius_m: float, direction: int, airspeed_mps: float, phase_rad: float,
                 circle_alt_m: float, transit_alt_m: float, t_join_s: float, r_m: float,
@@ -273,6 +427,8 @@ def plan_flight(*, index: int, name: str, launch: tuple[float, float], circle_ce
         nx, ny = -nx, -ny                                  # centre side of a CW turn is the right
     R_s_cmd = representable_staging_radius_m(max(circle_cmd, opts.turn_radius_m))
     R_s = R_s_cmd * opts.radius_scale
+    if opts.loiter_settles:
+        R_s = settled_loiter_radius_m(R_s, V, opts)
     staging_track0 = CircleTrack(0.0, 0.0, R_s, direction, V, *wind)
     lap_s = staging_track0.lap_s
     to_t = opts.takeoff_alt_m / opts.climb_rate_mps if opts.takeoff else 0.0
@@ -280,6 +436,8 @@ def plan_flight(*, index: int, name: str, launch: tuple[float, float], circle_ce
     def layout(leg: float):
         E = (J[0] - leg * tx, J[1] - leg * ty)
         C = (E[0] + R_s * nx, E[1] + R_s * ny)
+        if opts.launch_heading_deg is not None and opts.takeoff:
+            return layout_heading(E, C)
         A = tangent_point(launch, C, R_s, direction)
         if A is None:
             return None
@@ -307,6 +465,22 @@ def plan_flight(*, index: int, name: str, launch: tuple[float, float], circle_ce
         return dict(E=E, C=C, A=A, TK=TK, t_to=t_to, t_arr=t_arr, alpha=alpha, t_arc=t_arc, short=short,
                     t_leg=t_leg, d_tkA=math.hypot(A[0] - TK[0], A[1] - TK[1]))
 
+    def layout_heading(E, C):
+        co = _climbout(launch, opts.launch_heading_deg, opts, V, wind, C, R_s, direction)
+        if co is None:
+            return None
+        A, TK = co["A"], co["TK"]
+        alpha = sweep_rad(C, A, E, direction)
+        ctr = CircleTrack(C[0], C[1], R_s, direction, V, *wind)
+        phi_a = math.atan2(A[1] - C[1], A[0] - C[0])
+        t_arc = ctr.time_s(phi_a, alpha)
+        t_leg = line_time_s(E, J, V, wind)
+        vz = min(opts.climb_rate_mps, 0.9 * V)
+        # the climb to the layer follows the take-off altitude, on the line to A
+        short = max(0.0, (transit_alt_m - opts.takeoff_alt_m) - vz * co["d_line"] / V)
+        return dict(E=E, C=C, A=A, TK=TK, t_to=co["t_to"], t_arr=co["t_arr"], alpha=alpha,
+                    t_arc=t_arc, short=short, t_leg=t_leg, d_tkA=co["d_line"], turn_rad=co["turn_rad"])
+
     leg_min = max(opts.min_leg_factor * R_s, 1.3 * R_s)
     leg_span = V * lap_s * 2.5 + 4 * R_s
     grid = np.linspace(leg_min, leg_min + leg_span, 200)
@@ -323,25 +497,34 @@ def plan_flight(*, index: int, name: str, launch: tuple[float, float], circle_ce
         return gm["t_arr"] + gm["t_arc"] + k * lap_s + gm["t_leg"] - t_join_s
 
     best = None
+    # With a launch heading the turn after take-off is flown by L1, not planned: prefer the
+    # solution needing the smallest one (its time depends on the climb-out length as
+    # d * (1 - cos turn), which is the least certain part of the take-off). Otherwise the first.
+    pick_turn = opts.launch_heading_deg is not None and opts.takeoff
+    cands: list[tuple[float, int, float]] = []
     if ok.any():
         k_max = int(max(0.0, (t_join_s - base[ok].min()) // lap_s)) + 1
         for k in range(0, min(k_max, 255) + 1):
             f = base + k * lap_s - t_join_s
             cross = pair_ok & (np.sign(f[1:]) != np.sign(f[:-1]))
             idx = np.flatnonzero(cross)
-            if idx.size == 0:
-                continue
-            j = int(idx[0]) + 1
-            lo, hi, flo = float(grid[j - 1]), float(grid[j]), float(f[j - 1])
-            for _ in range(50):   # bisection: the total time is continuous between grid points
-                mid = 0.5 * (lo + hi)
-                fm = total(mid, k)
-                if (fm < 0) == (flo < 0):
-                    lo, flo = mid, fm
-                else:
-                    hi = mid
-            best = (k, 0.5 * (lo + hi))
-            break
+            for j in (idx + 1 if pick_turn else idx[:1] + 1):
+                j = int(j)
+                lo, hi, flo = float(grid[j - 1]), float(grid[j]), float(f[j - 1])
+                for _ in range(50):   # bisection: the total time is continuous between grid points
+                    mid = 0.5 * (lo + hi)
+                    fm = total(mid, k)
+                    if (fm < 0) == (flo < 0):
+                        lo, flo = mid, fm
+                    else:
+                        hi = mid
+                leg_k = 0.5 * (lo + hi)
+                cands.append((abs(layout(leg_k).get("turn_rad", 0.0)) if pick_turn else 0.0, k, leg_k))
+            if cands and not pick_turn:
+                break
+    if cands:
+        _turn, k_b, leg_b = min(cands, key=lambda c: (round(c[0], 3), c[1]))
+        best = (k_b, leg_b)
     if best is None:
         earliest = float(base[np.isfinite(base)].min()) if np.isfinite(base).any() else math.inf
         raise MissionError(f"{name}: cannot reach its join point by t={t_join_s:.1f} s with a safe "
@@ -376,7 +559,8 @@ def plan_flight(*, index: int, name: str, launch: tuple[float, float], circle_ce
                   t_takeoff_done_s=g["t_to"], t_arrive_s=g["t_arr"], t_exit_s=t_exit,
                   t_join_s=t_join, entry_times_s=entries, exit_error_bound_s=exit_err,
                   climb_short_m=g["short"], staging_cmd_radius_m=R_s_cmd, circle_cmd_radius_m=circle_cmd,
-                  events=tuple(ev))
+                  events=tuple(ev), launch_heading_deg=opts.launch_heading_deg if opts.takeoff else None,
+                  launch_turn_deg=-math.degrees(g.get("turn_rad", 0.0)))
 
 
 _POS_CACHE: dict = {}
