@@ -11,8 +11,9 @@ T0 + `missions.t_entry_s`, where each aircraft is at `phase_rad` (angle about it
 centre, ENU, CCW from east); the planned angle then advances at the circle's (wind-aware) rate.
 
 Start actions, at T0 + start_s per aircraft:
-- ArduPlane: MAV_CMD_DO_SET_MODE AUTO (custom mode 10), then MAV_CMD_COMPONENT_ARM_DISARM if
-  disarmed: armed in AUTO it runs the mission from item 1 (takeoff on the ground).
+- ArduPlane: MAV_CMD_DO_SET_MODE AUTO (custom mode 10) before T0 for all (it waits on the
+  ground), then MAV_CMD_COMPONENT_ARM_DISARM at its start time: armed in AUTO it runs the
+  mission from item 1 (takeoff). One already armed and flying is switched to AUTO then.
 - PX4: arm if disarmed, then MAV_CMD_MISSION_START (300), which switches to AUTO.MISSION.
 - Plans with release timing (form b) hold in a staging LOITER_UNLIM: at T0 + release_s the
   ground sets the join item current (MISSION_SET_CURRENT release_seq).
@@ -290,15 +291,25 @@ def _arm(client: MissionClient, arm_timeout_s: float) -> None:
             time.sleep(1.0)
 
 
-def _start_one(client: MissionClient, info: VehicleInfo, a: AircraftTiming, arm_timeout_s: float) -> None:
-    """Put one aircraft in AUTO and start its mission, as each autopilot expects."""
-    if a.autopilot == "ardupilot":
-        # ArduPlane: AUTO first, then arm; armed in AUTO it runs the mission (takeoff first)
+def _prepare_one(client: MissionClient, info: VehicleInfo, a: AircraftTiming) -> None:
+    """Before T0: a disarmed ArduPlane is put in AUTO already (it waits on the ground), so that at
+    its start time one command, the arming, starts it: one round trip less of timing error."""
+    if a.autopilot == "ardupilot" and not info.armed:
         client.command(MAV_CMD_DO_SET_MODE, (1, ARDUPLANE_AUTO), "MAV_CMD_DO_SET_MODE AUTO")
-        if not info.armed:
+
+
+def _start_one(client: MissionClient, info: VehicleInfo, a: AircraftTiming, arm_timeout_s: float) -> None:
+    """Start one aircraft's mission, as each autopilot expects."""
+    if a.autopilot == "ardupilot":
+        # ArduPlane: in AUTO (set by _prepare_one), arming runs the mission from item 1 (takeoff);
+        # an aircraft already armed and flying starts it by switching to AUTO
+        if info.armed:
+            client.command(MAV_CMD_DO_SET_MODE, (1, ARDUPLANE_AUTO), "MAV_CMD_DO_SET_MODE AUTO")
+        else:
             _arm(client, arm_timeout_s)
     else:
-        # PX4: arm, then MAV_CMD_MISSION_START (switches to AUTO.MISSION from the first item)
+        # PX4: arm, then MAV_CMD_MISSION_START (switches to AUTO.MISSION from the first item);
+        # not armed early, since PX4 disarms again if it does not take off within seconds
         if not info.armed:
             _arm(client, arm_timeout_s)
         client.command(MAV_CMD_MISSION_START, (0, 0), "MAV_CMD_MISSION_START")
@@ -397,6 +408,14 @@ def start_fleet(plan_dir: str | Path, connections: list[str], *, sysid_map: dict
             if clocks[a.name].now_s() is None:
                 raise LinkError(f"sysid {a.sysid}: no time_boot_ms (SYSTEM_TIME / GLOBAL_POSITION_INT) "
                                 f"received; cannot keep the schedule in vehicle time")
+        prep_errors = []
+        for a in ft.aircraft:
+            try:
+                _prepare_one(clients[a.name], found[a.sysid][1], a)
+            except ConvoyMavError as exc:
+                prep_errors.append(str(exc))
+        if prep_errors:
+            raise LinkError("; ".join(prep_errors) + " (no aircraft was started)")
         # T0 on each vehicle's own clock; a delayed aircraft simply starts later on it
         t0 = {a.name: clocks[a.name].now_s() for a in ft.aircraft}
         for a in ft.aircraft:
@@ -498,7 +517,10 @@ def start_fleet(plan_dir: str | Path, connections: list[str], *, sysid_map: dict
                 if duration_s is not None and not to_start and not to_release \
                         and min(since_t0(a.name) for a in ft.aircraft) >= duration_s:
                     break
-                time.sleep(0.02)
+                # sleep to the next scheduled action if it is sooner (at 20x, 20 ms is 0.4 s)
+                due = [(to_start[n] - since_t0(n)) / clocks[n].rate for n in to_start]
+                due += [(to_release[n] - since_t0(n)) / clocks[n].rate for n in to_release if st[n].started]
+                time.sleep(max(0.0, min([0.02, *due])))
         except KeyboardInterrupt:
             report.interrupted = True
         finally:

@@ -23,7 +23,9 @@ SPEEDUP = 20.0
 @pytest.mark.parametrize("autopilot,n", [("ardupilot", 5), ("px4", 3)])
 def test_start_schedule_reproduces_planned_entry_spacing(tmp_path, autopilot, n):
     plan = make_start_plan_dir(tmp_path / "plan", n=n, autopilot=autopilot)
-    with Fleet(count=n, autopilot=autopilot, speedup=SPEEDUP) as fleet:
+    # 10x, not 20x: the fake fleet steps its flight in wall-clock ticks, so at 20x an arming
+    # lands on a 0.4 s grid of vehicle time; 10x halves that measurement noise
+    with Fleet(count=n, autopilot=autopilot, speedup=SPEEDUP / 2) as fleet:
         assert upload_fleet(plan, fleet.endpoints, progress=False).ok
         out = io.StringIO()
         rep = start_fleet(plan, fleet.endpoints, duration_s=100 + 45 * (n - 1) / n, out=out)
