@@ -118,22 +118,24 @@ def analyse(plan_doc: dict, *, upload, start, tracks: dict, window: tuple[float,
     for row in aircraft:
         name = row["aircraft"]
         planned = sched.get(name, {}).get("first_entry_s")
-        mine = [p for p in cov.passes if p.aircraft == name and not p.clipped]
+        inside = [p for p in cov.passes if p.aircraft == name]
+        mine = [p for p in inside if not p.clipped]       # whole passes: entry and exit seen
         row["planned_first_entry_s"] = planned
-        row["passes_in_window"] = len(mine)
+        row["passes_in_window"] = len(inside)
         row["mean_dwell_s"] = round(float(np.mean([p.dwell_s for p in mine])), 2) if mine else None
-        if planned is None:
+        if not inside:
+            fails.append(f"{name}: never inside the convoy disk in the window")
             continue
-        if not mine:
-            fails.append(f"{name}: never entered the convoy disk in the window")
-            continue
+        if planned is None or not mine:
+            continue        # e.g. r >= R: one aircraft inside all the time has no slot to miss
         errs = [((p.enter_s - planned + flown_lap / 2) % flown_lap) - flown_lap / 2 for p in mine]
         errors[name] = float(np.median(errs))
         row["slot_error_s"] = round(errors[name], 2)
     common = float(np.median(list(errors.values()))) if errors else 0.0
     slack = plan_doc.get("handoff_slack_s")
+    rep["timing"] = {"common_slot_offset_s": round(common, 2),
+                     "handoff_slack_s": None if slack is None else round(float(slack), 2)}
     slack = float(slack) if slack is not None else math.inf
-    rep["timing"] = {"common_slot_offset_s": round(common, 2), "handoff_slack_s": slack}
     if abs(common) > COMMON_OFFSET_TOLERANCE_S:
         fails.append(f"entries are {common:+.1f} s off the timeline in common "
                      f"(tolerance {COMMON_OFFSET_TOLERANCE_S} s): the timeline does not model the flight")
@@ -169,14 +171,19 @@ def analyse(plan_doc: dict, *, upload, start, tracks: dict, window: tuple[float,
     return rep, enu_tracks
 
 
+def _num(v, fmt: str = ".2f", none: str = "unbounded") -> str:
+    """A figure for the report; None is how plan.json writes an unbounded one (r >= R)."""
+    return none if v is None else format(v, fmt)
+
+
 def report_markdown(rep: dict) -> str:
     p = rep["planned"]
     lines = [f"# Dry run: {rep.get('scenario')}", "",
              f"**{'PASS' if rep['passed'] else 'FAIL'}**", "",
              "## Plan", "",
              f"- {p['n_aircraft']} aircraft ({p['n_required']} required), R {p['turn_radius_m']:.1f} m, "
-             f"r {p['sensor_radius_m']:.1f} m, lap {p['lap_s']:.2f} s, dwell {p['dwell_s']:.2f} s per lap",
-             f"- expected coverage {p['covered_fraction']:.1%}, handoff slack {p['handoff_slack_s']} s, "
+             f"r {p['sensor_radius_m']:.1f} m, lap {p['lap_s']:.2f} s, dwell {_num(p['dwell_s'])} s per lap",
+             f"- expected coverage {p['covered_fraction']:.1%}, handoff slack {_num(p['handoff_slack_s'])} s, "
              f"flown-radius margin {p['radius_error_m']} m",
              f"- options: {rep['options']}", "", "## Upload", "",
              "| aircraft | sysid | result | attempts | time s | detail |", "|---|---|---|---|---|---|"]
@@ -193,7 +200,7 @@ def report_markdown(rep: dict) -> str:
                   f"- entry spacing {c['entry_spacing_s']['min']}-{c['entry_spacing_s']['max']} s "
                   f"(planned {c['entry_spacing_s']['planned']} s)", "",
                   f"- slots: common offset {rep['timing']['common_slot_offset_s']} s from the timeline; "
-                  f"handoff slack {rep['timing']['handoff_slack_s']} s", "",
+                  f"handoff slack {_num(rep['timing']['handoff_slack_s'])} s", "",
                   "| aircraft | slot error s (relative) | passes | dwell s | flown radius m (min-max) "
                   "| planned R m | commanded m | dir | centre off m |", "|---|---|---|---|---|---|---|---|---|"]
         for a in rep["aircraft"]:

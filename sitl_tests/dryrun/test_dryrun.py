@@ -81,3 +81,16 @@ def test_bad_input_is_one_line_and_keeps_old_output(tmp_path):
     p = subprocess.run([sys.executable, "-m", "convoy_mav", "dryrun", str(MISSIONS / "default.toml"),
                         "--speedup", "-3", "--out", str(out)], capture_output=True, text=True, timeout=60)
     assert p.returncode == 2 and "--speedup" in p.stderr and p.stderr.count("\n") == 1
+
+
+@pytest.mark.parametrize("scenario", ["px4", "wide_sensor"])
+def test_other_bundled_scenarios_hold_their_plans(tmp_path, scenario):
+    """PX4 personality (no home slot, REQUEST_INT, atomic uploads), and r >= R (one aircraft,
+    a circle centred on the convoy: covered the whole time, no slots)."""
+    out = tmp_path / scenario
+    rc = main(["dryrun", str(MISSIONS / f"{scenario}.toml"), "--out", str(out), "--speedup", "25",
+               "--laps", "2"])
+    rep = json.loads((out / "report.json").read_text())
+    assert rep["failures"] == [] and rc == 0
+    assert rep["coverage"]["covered_fraction"] >= 0.995
+    assert "unbounded" in (out / "report.md").read_text() or scenario != "wide_sensor"
