@@ -14,7 +14,8 @@ with the dotted key, the bad value and what was expected. No planning decisions 
     [wind]     speed_mps, from_deg (compass, where the wind blows from)          (optional)
     [plan]     layout, direction, min_separation_m, handoff_margin_s, layer_spacing_m,
                center_bearing_deg, flown_radius_error_m = [min, max]           (optional)
-    [launch]   lat_deg, lon_deg, alt_amsl_m (take-off / home; default the convoy)  (optional)
+    [launch]   lat_deg, lon_deg, alt_amsl_m (take-off / home; default the convoy),
+               heading_deg (compass launch heading of every aircraft)  (optional)
 """
 
 from __future__ import annotations
@@ -83,6 +84,8 @@ class LaunchSpec:
     lon_deg: float
     alt_amsl_m: float
     given: bool                  # False when defaulted to the convoy position
+    heading_deg: float | None = None   # compass heading every aircraft is launched on (runway,
+                                       # catapult); None: each is lined up on its own planned heading
 
 
 @dataclass(frozen=True)
@@ -122,7 +125,7 @@ _SCHEMA = {
     "wind": {"speed_mps", "from_deg"},
     "plan": {"layout", "direction", "min_separation_m", "handoff_margin_s", "layer_spacing_m",
              "center_bearing_deg", "flown_radius_error_m"},
-    "launch": {"lat_deg", "lon_deg", "alt_amsl_m"},
+    "launch": {"lat_deg", "lon_deg", "alt_amsl_m", "heading_deg"},
 }
 
 
@@ -274,7 +277,9 @@ def parse_scenario(data: dict, source: str = "<dict>") -> Scenario:
     if la:
         launch = LaunchSpec(la.number("lat_deg", lo=-90, hi=90, what=" (degrees north)"),
                             la.number("lon_deg", lo=-180, hi=180, what=" (degrees east)"),
-                            ground if launch_alt is None else launch_alt, True)
+                            ground if launch_alt is None else launch_alt, True,
+                            la.number("heading_deg", None, lo=0, hi=360, hi_open=True,
+                                      what=" (compass degrees the aircraft are launched on, 0 to <360)"))
     else:
         launch = LaunchSpec(lat, lon, ground, False)
 

@@ -112,7 +112,10 @@ def run_dryrun(scenario_path: str | Path, out_dir: str | Path, options: DryRunOp
                    speedup=options.speedup,
                    wind=(float(wind.get("speed_mps") or 0.0), float(wind.get("from_deg") or 0.0)),
                    loss=options.loss, duplicate=options.duplicate, reorder=options.reorder,
-                   airspeed_mps=plan.aircraft[0].airspeed_mps, seed=options.seed) as fleet:
+                   airspeed_mps=plan.aircraft[0].airspeed_mps, seed=options.seed,
+                   # lined up for take-off as the plan says, as the ground crew would
+                   headings_deg=[float(a.get("takeoff_heading_deg") or 0.0) for a in plan_doc["aircraft"]]
+                   ) as fleet:
             up = upload_fleet(plan_dir, fleet.endpoints, backend=options.backend, progress=False,
                               out=upload_text)
             log(up.table())

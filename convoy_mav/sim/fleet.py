@@ -139,6 +139,7 @@ class Fleet:
                  airspeed_mps: float = 22.0, max_bank_deg: float = 45.0, lockstep: bool = False,
                  seed: int = 0, physics_dt_s: float = 0.1, telemetry: bool = True,
                  params: dict[str, float] | None = None, home_spacing_m: float = 0.0,
+                 headings_deg: list[float] | None = None,
                  tlog_dir: str | Path | None = None):
         if not isinstance(count, int) or not 1 <= count <= 250:
             raise SimError(f"count: {count!r}; expected 1..250 vehicles")
@@ -150,6 +151,8 @@ class Fleet:
             raise SimError(f"base_port: {base_port}; expected a UDP port with room for {count} vehicles")
         if len(home) != 3:
             raise SimError(f"home: {home!r}; expected (lat_deg, lon_deg, alt_amsl_m)")
+        if headings_deg is not None and len(headings_deg) != count:
+            raise SimError(f"headings_deg: {len(headings_deg)} headings for {count} vehicles; expected one each")
         self.count = count
         self.speedup = float(speedup)
         self.lockstep = lockstep
@@ -184,6 +187,7 @@ class Fleet:
                     home_lon_deg=float(lon), home_alt_amsl_m=float(alt), airspeed_mps=airspeed_mps,
                     max_bank_deg=max_bank_deg, wind_speed_mps=float(wind[0]), wind_from_deg=float(wind[1]),
                     gust_mps=gust_mps, airborne=airborne, start_alt_m=start_alt_m, seed=seed + i,
+                    start_heading_deg=float(headings_deg[i]) if headings_deg is not None else 0.0,
                     signing_key=key, physics_dt_s=physics_dt_s, params=dict(params or {}),
                     state_path=(Path(state_dir) / f"vehicle-{sysid_base + i}.json") if state_dir else None)
                 if intervals is not None:

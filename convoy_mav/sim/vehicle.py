@@ -101,6 +101,7 @@ class VehicleConfig:
     gust_mps: float = 0.0
     airborne: bool = False
     start_alt_m: float = 100.0
+    start_heading_deg: float = 0.0       # compass heading it is lined up on at power-on
     seed: int = 0
     signing_key: bytes | None = None
     state_path: Path | None = None
@@ -186,7 +187,8 @@ class Vehicle:
             airspeed_mps=cfg.airspeed_mps, max_bank_deg=cfg.max_bank_deg,
             wind_speed_mps=cfg.wind_speed_mps, wind_from_deg=cfg.wind_from_deg,
             gust_mps=cfg.gust_mps, params=params, seed=cfg.seed,
-            start_airborne=cfg.airborne, start_alt_m=cfg.start_alt_m)
+            start_airborne=cfg.airborne, start_alt_m=cfg.start_alt_m,
+            start_heading_deg=cfg.start_heading_deg)
         # one parameter table, shared with the flight model so PARAM_SET takes effect at once
         self.params: dict[str, float] = self.aircraft.params
         for name, value in self.personality.default_params.items():

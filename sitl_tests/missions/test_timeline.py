@@ -70,7 +70,10 @@ def test_join_is_tangential_and_on_the_slot(name):
         ce = (f.exit[0] - f.staging_center[0], f.exit[1] - f.staging_center[1])
         assert abs(ce[0] * leg[0] + ce[1] * leg[1]) <= 1e-6 * f.leg_m * f.staging_radius_m
         ca = (f.arrive[0] - f.staging_center[0], f.arrive[1] - f.staging_center[1])
-        la = (f.arrive[0] - f.launch[0], f.arrive[1] - f.launch[1])
+        # the arrival line starts at launch, or, launched on a common heading, where the
+        # climb-out on that heading ends (the NAV_TAKEOFF point)
+        start = f.launch if f.launch_heading_deg is None else f.takeoff_point
+        la = (f.arrive[0] - start[0], f.arrive[1] - start[1])
         assert abs(ca[0] * la[0] + ca[1] * la[1]) <= 1e-6 * math.hypot(*la) * f.staging_radius_m
         assert (ca[0] * la[1] - ca[1] * la[0] > 0) == (f.direction > 0)
         # at t_join the slot (phase carried by the wind-aware circle timing) is at J
