@@ -79,6 +79,7 @@ class AircraftTiming:
     airspeed_max_mps: float
     anchor_t_s: float | None = None    # timeline: first entry, s after T0 ...
     anchor_rad: float | None = None    # ... at this angle about the centre
+    circle_seq: int | None = None      # mission item of the protection-circle loiter (timeline)
     lap_flown_s: float | None = None   # timeline: lap of the circle the autopilot will fly
 
 
@@ -102,14 +103,17 @@ def _need(d: dict, key: str, where: str):
 
 
 def _timeline_anchor(ac: dict) -> dict:
-    """First entry (time, angle) and flown lap from the aircraft's mission timeline, if any."""
-    entries = ((ac.get("timeline") or {}).get("entry_times_s")) or []
+    """First entry (time, angle), flown lap and circle item from the aircraft's mission timeline."""
+    timeline = ac.get("timeline") or {}
+    circle = [it["seq"] for it in timeline.get("items") or [] if it.get("role") == "circle"]
+    out = {"circle_seq": int(circle[0])} if circle else {}
+    entries = timeline.get("entry_times_s") or []
     if len(entries) < 2 or ac.get("entry_lat_deg") is None:
-        return {}
+        return out
     e, n, _ = geodetic2enu(float(ac["entry_lat_deg"]), float(ac["entry_lon_deg"]), 0.0,
                            float(ac["center_lat_deg"]), float(ac["center_lon_deg"]), 0.0)
-    return {"anchor_t_s": float(entries[0]), "anchor_rad": math.atan2(n, e) % TWO_PI,
-            "lap_flown_s": float(entries[1]) - float(entries[0])}
+    return out | {"anchor_t_s": float(entries[0]), "anchor_rad": math.atan2(n, e) % TWO_PI,
+                  "lap_flown_s": float(entries[1]) - float(entries[0])}
 
 
 def timing_from_plan(plan: dict, mapping: dict[str, int]) -> FleetTiming:
@@ -473,7 +477,11 @@ def start_fleet(plan_dir: str | Path, connections: list[str], *, sysid_map: dict
                     lat, lon = pos.lat / 1e7, pos.lon / 1e7
                     e, n, _ = geodetic2enu(lat, lon, 0.0, a.center_lat_deg, a.center_lon_deg, 0.0)
                     s.radial_error_m = math.hypot(e, n) - a.radius_m
-                    on_circle = abs(s.radial_error_m) <= on_circle_tol * a.radius_m
+                    # on its circle = flying the circle's loiter item AND near the circle: a
+                    # transit leg may cross the circle, and must not be phase-kept or timed
+                    cur = links[a.name].latest(a.sysid, "MISSION_CURRENT")
+                    on_item = a.circle_seq is None or (cur is not None and cur.seq >= a.circle_seq)
+                    on_circle = on_item and abs(s.radial_error_m) <= on_circle_tol * a.radius_m
                     if ft.convoy_lat_deg is not None and ft.convoy_radius_m:
                         gap = distance_m(lat, lon, ft.convoy_lat_deg, ft.convoy_lon_deg) - ft.convoy_radius_m
                         if on_circle and s._last is not None and s._last[1] > 0 >= gap and t_s > s._last[0]:

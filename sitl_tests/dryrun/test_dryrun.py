@@ -83,10 +83,11 @@ def test_bad_input_is_one_line_and_keeps_old_output(tmp_path):
     assert p.returncode == 2 and "--speedup" in p.stderr and p.stderr.count("\n") == 1
 
 
-@pytest.mark.parametrize("scenario", ["px4", "wide_sensor"])
+@pytest.mark.parametrize("scenario", ["px4", "wide_sensor", "windy"])
 def test_other_bundled_scenarios_hold_their_plans(tmp_path, scenario):
-    """PX4 personality (no home slot, REQUEST_INT, atomic uploads), and r >= R (one aircraft,
-    a circle centred on the convoy: covered the whole time, no slots)."""
+    """PX4 personality (no home slot, REQUEST_INT, atomic uploads); r >= R (one aircraft, a
+    circle centred on the convoy: covered the whole time, no slots); 9 m/s wind (chords placed
+    upwind; a transit leg crosses another circle, which phase keeping must leave alone)."""
     out = tmp_path / scenario
     rc = main(["dryrun", str(MISSIONS / f"{scenario}.toml"), "--out", str(out), "--speedup", "25",
                "--laps", "2"])
