@@ -10,50 +10,22 @@ commanded-radius and flown-radius predictions, and with what k evenly spaced air
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
-from pymavlink import mavutil
 
-from convoy_mav import geo
 from convoy_mav.planner import chord_half_angle, protection_circles, radius_margin
+
+from .real_logs import settled_track
 
 LOG = "arduplane-loiter-ccw150.tlog"
 R_CMD = 150.0
 
 
-ARDUPLANE_LOGS = Path(__file__).resolve().parents[3] / "shared" / "data" / "arduplane"
-
-
 @pytest.fixture(scope="module")
 def flown():
-    if not (ARDUPLANE_LOGS / LOG).is_file():
-        pytest.skip(f"ArduPlane log not found at {ARDUPLANE_LOGS / LOG}")
-    m = mavutil.mavlink_connection(str(ARDUPLANE_LOGS / LOG))
-    home, pts = None, []
-    try:
-        while True:
-            msg = m.recv_match(type=["HOME_POSITION", "GLOBAL_POSITION_INT"])
-            if msg is None:
-                break
-            if msg.get_type() == "HOME_POSITION" and home is None:
-                home = (msg.latitude / 1e7, msg.longitude / 1e7, msg.altitude / 1e3)
-            elif msg.get_type() == "GLOBAL_POSITION_INT" and msg.lat != 0:
-                pts.append((m.timestamp, msg.lat / 1e7, msg.lon / 1e7))
-    finally:
-        m.close()
-    assert home is not None
-    # loiter centre: 700 m north of home (README of the data set)
-    clat, clon, _ = geo.enu2geodetic(0.0, 700.0, 0.0, *home)
-    t_end = pts[-1][0]
-    e, n = [], []
-    for t, lat, lon in pts:
-        if t >= t_end - 200.0:             # the last 200 s: settled on the circle
-            ee, nn, _ = geo.geodetic2enu(lat, lon, home[2], clat, clon, home[2])
-            e.append(ee)
-            n.append(nn)
-    e, n = np.array(e), np.array(n)
+    tr = settled_track(LOG, 200.0)          # the last 200 s: settled on the circle
+    e, n = tr["east_m"], tr["north_m"]
     # Least-squares circle (Kasa): x^2 + y^2 = 2ax + 2by + c. The README's "700 m north" centre
     # is off by about a metre from where the aircraft actually circled; use the fitted one.
     A = np.column_stack([2 * e, 2 * n, np.ones_like(e)])

@@ -12,45 +12,22 @@ groundspeed round the circle is W.t + sqrt(V^2 - (W x t)^2). Here the real track
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
-from pymavlink import mavutil
 
-from convoy_mav import geo
 from convoy_mav.planner import CircleTrack, chord_timing, groundspeed_mps, upwind_gamma, wind_vector_mps
 
-ARDUPLANE_LOGS = Path(__file__).resolve().parents[3] / "shared" / "data" / "arduplane"
+from .real_logs import settled_track
+
 LOG = "arduplane-loiter-ccw200-wind6.tlog"
 WIND_MPS, WIND_FROM_DEG = 6.0, 270.0
 
 
 @pytest.fixture(scope="module")
 def track():
-    if not (ARDUPLANE_LOGS / LOG).is_file():
-        pytest.skip(f"ArduPlane log not found at {ARDUPLANE_LOGS / LOG}")
-    m = mavutil.mavlink_connection(str(ARDUPLANE_LOGS / LOG))
-    home, rows = None, []
-    try:
-        while True:
-            msg = m.recv_match(type=["HOME_POSITION", "GLOBAL_POSITION_INT"])
-            if msg is None:
-                break
-            if msg.get_type() == "HOME_POSITION" and home is None:
-                home = (msg.latitude / 1e7, msg.longitude / 1e7, msg.altitude / 1e3)
-            elif msg.get_type() == "GLOBAL_POSITION_INT" and msg.lat != 0:
-                rows.append((m.timestamp, msg.lat / 1e7, msg.lon / 1e7, msg.vy / 100.0, msg.vx / 100.0))
-    finally:
-        m.close()
-    clat, clon, _ = geo.enu2geodetic(0.0, 700.0, 0.0, *home)   # README: centre 700 m north of home
-    t_end = rows[-1][0]
-    t, e, n, ve, vn = [], [], [], [], []
-    for ts, lat, lon, v_e, v_n in rows:
-        if ts >= t_end - 300.0:                                  # settled on the circle
-            ee, nn, _ = geo.geodetic2enu(lat, lon, home[2], clat, clon, home[2])
-            t.append(ts), e.append(ee), n.append(nn), ve.append(v_e), vn.append(v_n)
-    t, e, n, ve, vn = map(np.array, (t, e, n, ve, vn))
+    tr = settled_track(LOG, 300.0)          # the last 300 s: settled on the circle
+    t, e, n, gs = tr["time_s"], tr["east_m"], tr["north_m"], tr["groundspeed_mps"]
     # least-squares circle centre (Kasa fit)
     A = np.column_stack([2 * e, 2 * n, np.ones_like(e)])
     (a, b, _c), *_ = np.linalg.lstsq(A, e * e + n * n, rcond=None)
@@ -61,7 +38,7 @@ def track():
     # whole laps only, so no part of the circle is over-represented
     laps = int(abs(adv[-1]) // (2 * math.pi))
     j = int(np.searchsorted(turn * adv, laps * 2 * math.pi))
-    return dict(t=t[:j], e=e[:j], n=n[:j], gs=np.hypot(ve, vn)[:j], phi=phi[:j], turn=turn, laps=laps,
+    return dict(t=t[:j], e=e[:j], n=n[:j], gs=gs[:j], phi=phi[:j], turn=turn, laps=laps,
                 radius=float(np.hypot(e, n).mean()), dt=float(np.median(np.diff(t))))
 
 
