@@ -52,44 +52,23 @@ def _home(text: str) -> tuple[float, ...]:
     return tuple(vals)
 
 
-def _probability(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r}; expected a probability 0..1") from None
-    if not 0.0 <= v <= 1.0:
-        raise argparse.ArgumentTypeError(f"{text!r}; expected a probability 0..1")
-    return v
+def _bounded(parse, ok, expected: str):
+    """An argparse type: parse(text), then require ok(value); the message says what was expected."""
+    def convert(text: str):
+        try:
+            v = parse(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r}; expected {expected}") from None
+        if not ok(v):
+            raise argparse.ArgumentTypeError(f"{text!r}; expected {expected}")
+        return v
+    return convert
 
 
-def _positive(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r}; expected a number > 0") from None
-    if not v > 0:
-        raise argparse.ArgumentTypeError(f"{text!r}; expected a number > 0")
-    return v
-
-
-def _count(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r}; expected a whole number 1..250") from None
-    if not 1 <= v <= 250:
-        raise argparse.ArgumentTypeError(f"{text!r}; expected a whole number 1..250")
-    return v
-
-
-def _port(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r}; expected a UDP port 1024..65535") from None
-    if not 1024 <= v <= 65535:
-        raise argparse.ArgumentTypeError(f"{text!r}; expected a UDP port 1024..65535")
-    return v
+_probability = _bounded(float, lambda v: 0.0 <= v <= 1.0, "a probability 0..1")
+_positive = _bounded(float, lambda v: v > 0, "a number > 0")
+_count = _bounded(int, lambda v: 1 <= v <= 250, "a whole number 1..250")
+_port = _bounded(int, lambda v: 1024 <= v <= 65535, "a UDP port 1024..65535")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
