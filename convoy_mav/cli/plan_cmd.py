@@ -24,6 +24,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("scenario", metavar="SCENARIO.toml", help="scenario file (see missions/*.toml)")
     parser.add_argument("--json", action="store_true",
                         help="print the plan as one JSON object on stdout (warnings still go to stderr)")
+    parser.add_argument("--timing", choices=("mission", "release"), default="mission",
+                        help="with --out: timing offsets held inside each mission, all aircraft started "
+                        "together (default), or staging loiters released from the ground on plan.json's "
+                        "schedule (lets aircraft launch one at a time)")
     parser.add_argument("--out", metavar="DIR",
                         help="also write the plan's files (missions, plan.json, maps) into DIR")
 
@@ -96,11 +100,15 @@ def run(args: argparse.Namespace) -> int:
 
     plan = make_plan(load_scenario(args.scenario))
     # write first: a reader that stops early (`| head`) must not cost the files
+    warnings = list(plan.warnings)
     if args.out:
         from convoy_mav.export import write_plan_dir
+        from convoy_mav.missions.build import build_fleet
 
-        write_plan_dir(plan, Path(args.out))
-    for w in plan.warnings:
+        fleet = build_fleet(plan)
+        write_plan_dir(plan, Path(args.out), timing=args.timing, fleet=fleet)
+        warnings += [w for w in fleet.warnings if not (args.timing == "release" and "--timing release" in w)]
+    for w in warnings:
         print(f"convoy-mav plan: warning: {w}", file=sys.stderr)
     if args.json:
         print(json.dumps(plan.to_dict(), indent=2, allow_nan=False))

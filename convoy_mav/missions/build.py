@@ -278,6 +278,13 @@ def build_fleet(plan, opts: tl.Options | None = None) -> Fleet:
                    if ap.autopilot == "px4" else "")
             warnings.append(f"{f.name}: reaches its staging circle {f.climb_short_m:.0f} m below its "
                             f"transit altitude and climbs there{why}")
+    if len(flights) > 1:
+        # the timeline starts every aircraft at T0 from the one launch point; no plan can
+        # separate them there, so say so instead of counting that as a separation
+        warnings.append(f"all {len(flights)} aircraft leave one launch point at T0; separation is not "
+                        f"judged within {clear:.0f} m of it: launch them one at a time with the "
+                        f"release timing (`convoy-mav plan --timing release`), whose staging holds "
+                        f"absorb the launch interval")
     if abs(lap_f - plan.lap_s) > 0.01 * plan.lap_s:
         f0 = flights[0]
         warnings.append(f"flown lap {lap_f:.2f} s (true airspeed {f0.airspeed_mps:.1f} m/s, {plan.aircraft[0].autopilot} "

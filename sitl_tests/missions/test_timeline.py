@@ -131,7 +131,10 @@ def test_transit_layers_keep_min_separation():
         layered = B.build_fleet(p2, opts)
         if any(layered.transit_layers):
             break
-    assert not [w for w in layered.warnings if "layer" in w or "separation" in w], layered.warnings
+    # (the launch-point notice is about the shared take-off, not a predicted conflict)
+    assert not [w for w in layered.warnings
+                if ("layer" in w or "separation" in w) and "launch point" not in w], layered.warnings
+    assert any("launch point" in w for w in layered.warnings)
     assert layered.separation.min_m >= 100.0, layered.separation
     raised = [i for i, layer in enumerate(layered.transit_layers) if layer]
     assert raised, "expected a transit layer for the crossing tracks"
