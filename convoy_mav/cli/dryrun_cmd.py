@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 from convoy_mav.errors import PlanError
@@ -67,7 +68,8 @@ def run(args: argparse.Namespace) -> int:
                          reorder=args.reorder, backend=args.backend, keep_phase=not args.no_keep_phase,
                          timing=args.timing, seed=args.seed, late_s=dict(args.late))
     quiet = args.json
-    rep = run_dryrun(scenario, out, opts, log=(lambda *a, **k: None) if quiet else print)
+    rep = run_dryrun(scenario, out, opts, log=(lambda *a, **k: None) if quiet else print,
+                     status=None if quiet else sys.stdout)
     if args.json:
         print(json.dumps(rep, indent=2, default=str))
     else:

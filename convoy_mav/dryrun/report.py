@@ -28,6 +28,12 @@ PARTIAL_TOLERANCE = 0.03
 COMMON_OFFSET_TOLERANCE_S = 10.0
 
 
+def flown_lap_s(plan_doc: dict) -> float:
+    """The lap the aircraft really fly (true airspeed, autopilot's loiter radius), as the missions
+    time their slots; the plan's nominal lap when plan.json has no mission timeline."""
+    return float((plan_doc.get("missions") or {}).get("lap_s") or plan_doc["lap_s"])
+
+
 def _plan_time(track, epoch_s: float, t0_vehicle_s: float) -> np.ndarray:
     return track.time_s - epoch_s - t0_vehicle_s
 
@@ -40,8 +46,7 @@ def analyse(plan_doc: dict, *, upload, start, tracks: dict, window: tuple[float,
     t_from, t_to = window
     r = float(plan_doc["sensor_radius_m"])
     lap = float(plan_doc["lap_s"])
-    # the missions time the slots on the lap the aircraft really fly (true airspeed, wider loiters)
-    flown_lap = float((plan_doc.get("missions") or {}).get("lap_s") or lap)
+    flown_lap = flown_lap_s(plan_doc)
     continuous = bool(plan_doc.get("continuous", plan_doc["covered_fraction"] >= 1.0))
     rep: dict = {
         "scenario": plan_doc.get("scenario_source"),

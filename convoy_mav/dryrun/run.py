@@ -13,8 +13,9 @@ import io
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TextIO
 
-from convoy_mav.errors import ConvoyMavError, PlanError
+from convoy_mav.errors import PlanError
 from convoy_mav.fileio import atomic_replace_dir
 
 PLAN_SUBDIR = "plan"
@@ -62,23 +63,25 @@ def _window(plan_doc: dict, laps: float, settle_laps: float) -> tuple[float, flo
     firsts = [r["first_entry_s"] for r in plan_doc.get("schedule", []) if r.get("first_entry_s") is not None]
     if not firsts:
         raise PlanError("plan.json: no first_entry_s in the schedule; cannot place the coverage window")
-    lap = float((plan_doc.get("missions") or {}).get("lap_s") or plan_doc["lap_s"])
+    from convoy_mav.dryrun.report import flown_lap_s
+
+    lap = flown_lap_s(plan_doc)
     t_from = max(firsts) + settle_laps * lap
     return t_from, t_from + laps * lap
 
 
 def run_dryrun(scenario_path: str | Path, out_dir: str | Path, options: DryRunOptions = DryRunOptions(),
-               *, log=print) -> dict:
+               *, log=print, status: TextIO | None = None) -> dict:
     """Run the whole dry run; write `out_dir` atomically; return the report dict.
 
     `out_dir` gets: plan/ (what `plan --out` writes), telemetry.tlog, report.json, report.md,
     coverage.png. An existing `out_dir` is replaced only when the run completes; a run that
     completes with a failing verdict is still written (it is a result), and report["passed"]
-    says so.
+    says so. `status` gets start_fleet's live status lines (None: discarded).
     """
     # imports here keep `import convoy_mav.dryrun` light and the layering visible
     from convoy_mav.dryrun.recorder import TelemetryRecorder
-    from convoy_mav.dryrun.report import analyse, write_report
+    from convoy_mav.dryrun.report import analyse, flown_lap_s, write_report
     from convoy_mav.export import read_plan_dir, write_plan_dir
     from convoy_mav.link.start import start_fleet
     from convoy_mav.link.upload import upload_fleet
@@ -126,13 +129,12 @@ def run_dryrun(scenario_path: str | Path, out_dir: str | Path, options: DryRunOp
                 write_report(tmp, result, {}, plan_doc)
                 return
             with TelemetryRecorder(tmp / TLOG_NAME) as rec:
-                status = io.StringIO()
                 st = start_fleet(plan_dir, fleet.endpoints, duration_s=t_to + 2.0,
                                  keep_phase=options.keep_phase, delays_s=dict(options.late_s),
-                                 on_message=rec, out=status, status_period_s=5.0,
+                                 on_message=rec, out=status if status is not None else io.StringIO(),
+                                 status_period_s=2.0,
                                  position_rate_hz=options.position_hz * options.speedup,
-                                 horizon_s=options.phase_horizon_laps * float(
-                                     (plan_doc.get("missions") or {}).get("lap_s") or plan_doc["lap_s"]))
+                                 horizon_s=options.phase_horizon_laps * flown_lap_s(plan_doc))
                 epoch_s = rec.epoch_us / 1e6
         from convoy_mav.formats.tlog import read_tlog
         tracks = read_tlog(tmp / TLOG_NAME)
@@ -143,8 +145,6 @@ def run_dryrun(scenario_path: str | Path, out_dir: str | Path, options: DryRunOp
 
     try:
         atomic_replace_dir(out_dir, build)
-    except ConvoyMavError:
-        raise
     except OSError as exc:
         raise PlanError(f"--out {out_dir}: cannot write: {exc}") from None
     return result
