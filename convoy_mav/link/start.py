@@ -23,6 +23,13 @@ circle, from each GLOBAL_POSITION_INT and that sample's own time_boot_ms. --keep
 v = v_plan * (1 - (ahead_s - ref_s) / horizon_s) within the aircraft's airspeed limits with
 MAV_CMD_DO_CHANGE_SPEED (178, speed type 0 = airspeed), ref_s being the fleet's median error
 (the paper keeps spacing "with respect to the other UAVs") or 0 for the plan's absolute clock.
+See `FleetReference` for which aircraft count in the fleet's reference and when, and
+`_SpeedCommander` for how speed changes are limited and kept in order on a lossy link.
+
+Retransmission: command timeouts are wall seconds, the schedule is vehicle seconds. On a fleet
+running X times faster than wall time a 1 s retry after a lost COMMAND_LONG is X vehicle seconds
+(a lost arming at 25x started an aircraft 26 s, most of a lap, late); so once the vehicle clock
+rate is measured the command timeout is divided by it (`scaled_timeouts`); at 1x nothing changes.
 """
 
 from __future__ import annotations
@@ -33,7 +40,7 @@ import sys
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from convoy_mav.errors import ConvoyMavError, LinkError
@@ -252,6 +259,7 @@ class AircraftStatus:
     radial_error_m: float | None = None
     speed_cmd_mps: float | None = None
     entries_s: list[float] = field(default_factory=list)   # convoy-disk entries, s after T0
+    speed_failures: int = 0               # DO_CHANGE_SPEED never acknowledged (sent again later)
     error: str = ""
     _last: tuple[float, float] | None = None                # (t_s, distance to convoy - r)
 
@@ -319,8 +327,8 @@ def _start_one(client: MissionClient, info: VehicleInfo, a: AircraftTiming, arm_
         client.command(MAV_CMD_MISSION_START, (0, 0), "MAV_CMD_MISSION_START")
 
 
-def change_speed(client: MissionClient, airspeed_mps: float) -> None:
-    client.command(MAV_CMD_DO_CHANGE_SPEED, (0, airspeed_mps, -1), "MAV_CMD_DO_CHANGE_SPEED", retries=2)
+def change_speed(client: MissionClient, airspeed_mps: float, retries: int = 2) -> None:
+    client.command(MAV_CMD_DO_CHANGE_SPEED, (0, airspeed_mps, -1), "MAV_CMD_DO_CHANGE_SPEED", retries=retries)
 
 
 def format_status(t_s: float, statuses: list[AircraftStatus], spacing: list[str]) -> str:
@@ -340,6 +348,96 @@ def format_status(t_s: float, statuses: list[AircraftStatus], spacing: list[str]
     return " | ".join(parts)
 
 
+def scaled_timeouts(t: Timeouts, rate: float, floor_s: float = 0.05) -> Timeouts:
+    """Command timeout in wall seconds worth the same VEHICLE time at `rate` (vehicle s per wall
+    s); never below `floor_s` (a loopback round trip to a fake vehicle stays well under it)."""
+    if rate <= 1.0:
+        return t
+    return replace(t, command_timeout_s=max(floor_s, t.command_timeout_s / rate))
+
+
+@dataclass
+class _Sample:
+    t_s: float          # the sample's own vehicle time, s after T0
+    ahead_s: float
+    joined_s: float     # first sample of the current uninterrupted stretch on the circle
+
+
+class FleetReference:
+    """The fleet's timing reference for phase keeping (paper section IV: spacing is kept "with
+    respect to the other UAVs", so what matters is each aircraft's error against the others).
+
+    Only aircraft that are *settled* count: on their circle for at least `settle_s` without a
+    break. Right after a join the aircraft is still turning onto the circle (ahead_s from its
+    angle is meaningless then), and an aircraft that joined a lap late wraps to an error of
+    either sign; letting it into the median would steer early joiners against it.
+    Only *fresh* samples count: an aircraft whose GLOBAL_POSITION_INT has not come through for
+    more than `stale_s` (lossy link, or its stream rate request was lost) would pull the median
+    towards where it was, not where it is.
+    The reference exists only with at least `min_aircraft` settled fresh aircraft (2: one alone
+    has no "other UAVs"); until then no aircraft is corrected (it flies the planned airspeed), so
+    the first aircraft to join is not driven by the plan's absolute clock and then against a
+    reference that jumps as the others arrive."""
+
+    def __init__(self, settle_s: float, stale_s: float, min_aircraft: int = 2):
+        self.settle_s, self.stale_s, self.min_aircraft = settle_s, stale_s, min_aircraft
+        self._last: dict[str, _Sample] = {}
+
+    def update(self, name: str, t_s: float, ahead_s: float | None) -> None:
+        """A new sample (ahead_s None: not on its circle, which ends the settled stretch)."""
+        if ahead_s is None:
+            self._last.pop(name, None)
+            return
+        prev = self._last.get(name)
+        joined = prev.joined_s if prev is not None and t_s - prev.t_s <= self.stale_s else t_s
+        self._last[name] = _Sample(t_s, ahead_s, joined)
+
+    def settled(self, name: str, now_s: float) -> bool:
+        s = self._last.get(name)
+        return s is not None and now_s - s.t_s <= self.stale_s and s.t_s - s.joined_s >= self.settle_s
+
+    def reference_s(self, now_s: dict[str, float]) -> float | None:
+        """Median ahead_s of the settled fresh aircraft (`now_s`: each one's vehicle time after
+        T0), or None while fewer than min_aircraft qualify."""
+        on = [s.ahead_s for n, s in self._last.items() if n in now_s and self.settled(n, now_s[n])]
+        return statistics.median(on) if len(on) >= self.min_aircraft else None
+
+
+class _SpeedCommander:
+    """One aircraft's DO_CHANGE_SPEED commands: at most one in flight (a retried older command
+    must not land after a newer one), at most one per `min_interval_s` of vehicle time, and each
+    step at most `max_step_mps` from the last one sent (rate limit: phase keeping nudges the
+    airspeed; a single noisy sample must not slam it from limit to limit). A command that is
+    never acknowledged on a lossy link is not fatal: the next sample sends the speed again."""
+
+    def __init__(self, a: AircraftTiming, min_interval_s: float, max_step_mps: float):
+        self.a, self.min_interval_s, self.max_step_mps = a, min_interval_s, max_step_mps
+        self.sent_mps: float = a.airspeed_mps        # what the aircraft flies (believed)
+        self.changed = False                          # any command accepted
+        self.last_t_s = -1e9
+        self.busy = False
+        self.failures = 0
+        self.lock = threading.Lock()
+
+    def next_mps(self, want_mps: float, t_s: float) -> float | None:
+        """The speed to send now towards `want_mps`, or None (nothing to send now)."""
+        with self.lock:
+            if self.busy or t_s - self.last_t_s < self.min_interval_s or abs(want_mps - self.sent_mps) < 0.2:
+                return None
+            step = max(-self.max_step_mps, min(self.max_step_mps, want_mps - self.sent_mps))
+            self.busy, self.last_t_s = True, t_s
+            return round(self.sent_mps + step, 1)
+
+    def done(self, v_mps: float, ok: bool) -> None:
+        with self.lock:
+            self.busy = False
+            if ok:
+                self.sent_mps, self.changed = v_mps, True
+            else:
+                self.failures += 1
+                self.last_t_s = -1e9      # try again at the next sample
+
+
 def phase_speed_mps(a: AircraftTiming, ahead_s: float, horizon_s: float, deadband_s: float) -> float:
     """Airspeed that removes `ahead_s` of timing error over about `horizon_s`, within limits
     (paper section IV: keep the entry spacing by slowing down and speeding up)."""
@@ -353,6 +451,8 @@ def start_fleet(plan_dir: str | Path, connections: list[str], *, sysid_map: dict
                 keep_phase: bool = False, time_scale: float | None = None,
                 horizon_s: float | None = None, deadband_s: float = 0.3, on_circle_tol: float = 0.25,
                 phase_reference: str = "fleet", arm_timeout_s: float = 10.0,
+                settle_s: float | None = None, stale_s: float | None = None,
+                speed_step_mps: float = 1.0, speed_interval_s: float = 1.0,
                 delays_s: dict[str, float] | None = None, status_period_s: float = 1.0,
                 position_rate_hz: float = 20.0, out=None, stop: threading.Event | None = None,
                 discover_timeout_s: float = 5.0, timeouts: Timeouts = Timeouts(),
@@ -363,6 +463,10 @@ def start_fleet(plan_dir: str | Path, connections: list[str], *, sysid_map: dict
     delays_s: extra start delay (vehicle s) per aircraft name (e.g. to rehearse a late starter).
     phase_reference: "fleet" (default) keeps each aircraft's timing error relative to the fleet's
     median, i.e. the entry spacing; "plan" holds each to the plan's absolute clock.
+    settle_s / stale_s: an aircraft counts in the fleet reference, and is corrected, once it has
+    been on its circle this long (vehicle s; default a quarter lap), with a position sample no
+    older than stale_s (default an eighth of a lap); see FleetReference.
+    speed_step_mps / speed_interval_s: rate limit of speed commands (see _SpeedCommander).
     on_message(msg): called with every message received (e.g. a telemetry recorder).
     Ctrl-C ends monitoring and leaves the aircraft flying their missions (loitering on their
     circles); if keep-phase changed an airspeed, the planned airspeed is restored.
@@ -412,6 +516,18 @@ def start_fleet(plan_dir: str | Path, connections: list[str], *, sysid_map: dict
             if clocks[a.name].now_s() is None:
                 raise LinkError(f"sysid {a.sysid}: no time_boot_ms (SYSTEM_TIME / GLOBAL_POSITION_INT) "
                                 f"received; cannot keep the schedule in vehicle time")
+        # retries worth the same vehicle time on a sped-up fleet (see the module docstring)
+        clients = {a.name: MissionClient(found[a.sysid][0], a.sysid, found[a.sysid][1].compid,
+                                         scaled_timeouts(timeouts, clocks[a.name].rate))
+                   for a in ft.aircraft}
+        # the position stream request again, acknowledged this time: sent once on a lossy link it
+        # may be lost, leaving that aircraft with a few stale samples a lap (not fatal: the
+        # vehicle's default rate still times it, only coarser)
+        for a in ft.aircraft:
+            try:
+                clients[a.name].command(511, (33, 1e6 / position_rate_hz), "MAV_CMD_SET_MESSAGE_INTERVAL")
+            except ConvoyMavError:
+                pass
         prep_errors = []
         for a in ft.aircraft:
             try:
@@ -433,7 +549,9 @@ def start_fleet(plan_dir: str | Path, connections: list[str], *, sysid_map: dict
         to_release = {a.name: a.release_s + delays_s.get(a.name, 0.0) for a in ft.aircraft
                       if a.release_s is not None and a.release_seq is not None}
         by_name = {a.name: a for a in ft.aircraft}
-        speed_sent: dict[str, tuple[float, float]] = {}
+        fleet_ref = FleetReference(settle_s if settle_s is not None else ft.lap_s / 4.0,
+                                   stale_s if stale_s is not None else ft.lap_s / 8.0)
+        speeds = {a.name: _SpeedCommander(a, speed_interval_s, speed_step_mps) for a in ft.aircraft}
         last_pos_t: dict[str, int] = {}
         tty = hasattr(out, "isatty") and out.isatty()
         last_print = -1e9
@@ -446,6 +564,19 @@ def start_fleet(plan_dir: str | Path, connections: list[str], *, sysid_map: dict
                     setattr(s, flag, True)
             except ConvoyMavError as exc:
                 s.error = str(exc)
+
+        def speed_worker(name: str, v: float):
+            try:
+                change_speed(clients[name], v)
+                speeds[name].done(v, True)
+            except ConvoyMavError:
+                speeds[name].done(v, False)     # lost on the link: the next sample asks again
+                st[name].speed_failures += 1
+
+        def spawn_speed(name: str, v: float):
+            th = threading.Thread(target=speed_worker, args=(name, v), daemon=True, name=f"speed {name}")
+            th.start()
+            actions.append(th)
 
         def spawn(name, what, flag):
             th = threading.Thread(target=act, args=(name, what, flag), daemon=True, name=f"{flag or 'speed'} {name}")
@@ -491,25 +622,30 @@ def start_fleet(plan_dir: str | Path, connections: list[str], *, sysid_map: dict
                         s._last = (t_s, gap)
                     if not on_circle:
                         s.ahead_s = None       # still en route to its circle
+                        fleet_ref.update(a.name, t_s, None)
                         continue
                     s.ahead_s = tracks[a.name].ahead_s(math.atan2(n, e) % TWO_PI, t_s)
+                    fleet_ref.update(a.name, t_s, s.ahead_s)
                     report.samples.append((t_s, a.name, s.ahead_s))
                     fresh.append(a)
                 if keep_phase and fresh:
-                    on = [st[a.name].ahead_s for a in ft.aircraft if st[a.name].ahead_s is not None]
+                    now = {a.name: since_t0(a.name) for a in ft.aircraft
+                           if st[a.name].started and not st[a.name].error}
                     # "with respect to the other UAVs" (section IV): the spacing is what matters, so
-                    # the reference is the fleet's median timing error, not the absolute plan clock
-                    ref = statistics.median(on) if phase_reference == "fleet" and len(on) > 1 else 0.0
+                    # the reference is the fleet's (settled, fresh) median timing error
+                    ref = fleet_ref.reference_s(now) if phase_reference == "fleet" else 0.0
                     for a in fresh:
-                        s = st[a.name]
-                        v = phase_speed_mps(a, s.ahead_s - ref, horizon, deadband_s)
-                        prev = speed_sent.get(a.name)
-                        if (prev is None and v == a.airspeed_mps) or (prev is not None and abs(prev[0] - v) < 0.2):
+                        s, sc = st[a.name], speeds[a.name]
+                        if ref is None or not fleet_ref.settled(a.name, now[a.name]):
+                            want = a.airspeed_mps      # no reference yet, or still joining
+                        else:
+                            want = phase_speed_mps(a, s.ahead_s - ref, horizon, deadband_s)
+                        v = sc.next_mps(want, now[a.name])
+                        if v is None:
                             continue
                         s.speed_cmd_mps = v
-                        speed_sent[a.name] = (v, since_t0(a.name))
-                        report.speed_commands.append((since_t0(a.name), a.name, v))
-                        spawn(a.name, lambda c=clients[a.name], v=v: change_speed(c, v), None)
+                        report.speed_commands.append((now[a.name], a.name, v))
+                        spawn_speed(a.name, v)
                 if time.monotonic() - last_print >= status_period_s:
                     last_print = time.monotonic()
                     spacing = []
@@ -536,9 +672,10 @@ def start_fleet(plan_dir: str | Path, connections: list[str], *, sysid_map: dict
                 th.join(timeout=5.0)
             if keep_phase:      # leave them at their planned airspeed, not a correction
                 for a in ft.aircraft:
-                    if a.name in speed_sent and speed_sent[a.name][0] != a.airspeed_mps:
-                        try:
-                            change_speed(clients[a.name], a.airspeed_mps)
+                    if speeds[a.name].changed and speeds[a.name].sent_mps != a.airspeed_mps \
+                            or speeds[a.name].failures:
+                        try:        # the last word: retried as long as a mission item would be
+                            change_speed(clients[a.name], a.airspeed_mps, retries=timeouts.retries)
                         except ConvoyMavError:
                             pass
             if tty:

@@ -121,3 +121,34 @@ def test_release_from_staging_hold_keeps_planned_spacing(tmp_path):
     assert all(s.released and not s.error for s in rep.statuses)
     (a, b, planned, measured), = rep.entry_spacing()
     assert abs(measured - planned) < 1.0, (planned, measured)
+
+
+@pytest.mark.timeout(90)
+def test_keep_phase_on_a_lossy_link_holds_spacing_without_driving_the_first_joiner(tmp_path):
+    """20 % loss, duplicates and reordering: lost position samples, MISSION_CURRENTs, stream-rate
+    requests, armings and speed commands. The first aircraft on the circle has no "other UAVs" to
+    keep spacing against, so it must not be steered (let alone to a limit) by the plan's clock or
+    by a median of whoever happened to get through; the spacing still converges."""
+    plan = make_start_plan_dir(tmp_path / "plan", n=3, autopilot="ardupilot")
+    duration_s = 300.0
+    with Fleet(count=3, autopilot="ardupilot", speedup=25.0, loss=0.2, duplicate=0.05, reorder=0.05,
+               seed=3) as fleet:
+        assert upload_fleet(plan, fleet.endpoints, progress=False).ok
+        rep = start_fleet(plan, fleet.endpoints, duration_s=duration_s, keep_phase=True, out=io.StringIO())
+        speeds = [v.call(lambda x: x.aircraft._eas_target) for v in fleet.vehicles]
+    assert all(not s.error for s in rep.statuses), [s.error for s in rep.statuses]
+    first = min(rep.samples)[1]          # the first aircraft with a sample on the circle
+    first_cmds = [v for t, name, v in rep.speed_commands if name == first]
+    assert all(18.0 < v < 26.0 for v in first_cmds), (first, first_cmds)
+    assert all(18.0 <= v <= 26.0 for t, name, v in rep.speed_commands)
+    # over the last lap every aircraft's error relative to the other two is within 1 s (the
+    # default scenario's handoff slack is 3.15 s)
+    rows = {}
+    for t, name, ahead in rep.samples:
+        if t >= duration_s - rep.lap_s:
+            rows.setdefault(round(t), {})[name] = ahead
+    full = [r for r in rows.values() if len(r) == 3]
+    assert len(full) > rep.lap_s / 4, len(full)
+    worst = max(abs(r[n] - statistics.mean(v for m, v in r.items() if m != n)) for r in full for n in r)
+    assert worst < 1.0, worst
+    assert speeds == [22.0, 22.0, 22.0]      # planned airspeed restored, even over the lossy link
