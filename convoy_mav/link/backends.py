@@ -8,6 +8,7 @@ Both raise MissionAckError / MissionTimeoutError / VehicleNotFoundError / Signin
 
 from __future__ import annotations
 
+import logging
 import math
 import threading
 import time
@@ -191,6 +192,29 @@ class MavsdkVehicle:
             self._raise(exc, "clear")
 
 
+_mavsdk_log = logging.getLogger("convoy_mav.link.mavsdk")
+_mavsdk_log_routed = False
+
+
+def _route_mavsdk_log() -> None:
+    """Send libmavsdk's own log (debug lines on stdout by default) to Python logging, once:
+    debug and info stay out of the user's terminal, warnings and errors still show."""
+    global _mavsdk_log_routed
+    if _mavsdk_log_routed:
+        return
+    from mavsdk.logging import LogLevel, log_subscribe
+
+    levels = {LogLevel.DEBUG: logging.DEBUG, LogLevel.INFO: logging.INFO,
+              LogLevel.WARN: logging.WARNING, LogLevel.ERROR: logging.ERROR}
+
+    def handler(level, message, _file, _line) -> bool:
+        _mavsdk_log.log(levels.get(level, logging.INFO), "MAVSDK: %s", message)
+        return True         # handled: suppress libmavsdk's default printing
+
+    log_subscribe(handler)
+    _mavsdk_log_routed = True
+
+
 class MavsdkBackend:
     """MAVSDK 4.x (ctypes) as a ground station 255/190. No MAVLink signing (MAVSDK has none)."""
 
@@ -203,6 +227,7 @@ class MavsdkBackend:
                                "signing support (MAVSDK issue #1060)")
         from mavsdk import Configuration, Mavsdk
 
+        _route_mavsdk_log()
         urls = []
         for ep in endpoints:
             u = parse_endpoint(ep).mavsdk_url

@@ -179,3 +179,20 @@ def test_bad_connection_string_is_one_line_error(tmp_path, capsys):
     assert "MAVSDK has no MAVLink 2 signing" in capsys.readouterr().err
     assert main(["upload", str(plan), "--connect", "udpout:127.0.0.1:9", "--map", "uav1=x"]) == 2
     assert "--map 'uav1=x': expected NAME=SYSID" in capsys.readouterr().err
+
+
+@pytest.mark.timeout(90)
+def test_mavsdk_backend_keeps_libmavsdk_debug_out_of_the_terminal(tmp_path):
+    """libmavsdk prints its own debug lines on stdout unless its log is taken over; a user of
+    `upload --backend mavsdk` sees our table, not MAVSDK's chatter."""
+    import subprocess
+    import sys
+
+    plan = make_plan_dir(tmp_path / "plan", [("uav1", 1), ("uav2", 2)], "px4")
+    with Fleet(count=2, autopilot="px4") as fleet:
+        p = subprocess.run([sys.executable, "-m", "convoy_mav", "upload", str(plan), "--backend", "mavsdk",
+                            *sum((["--connect", e] for e in fleet.endpoints), [])],
+                           capture_output=True, text=True, timeout=80)
+    assert p.returncode == 0, p.stdout + p.stderr
+    assert p.stdout.count("verified") == 2
+    assert "Debug" not in p.stdout + p.stderr and "mavsdk_impl.cpp" not in p.stdout + p.stderr
