@@ -11,7 +11,7 @@ import pytest
 
 from convoy_mav.cli import main
 from convoy_mav.link.errors import PrecheckError
-from convoy_mav.link.start import start_fleet
+from convoy_mav.link.start import FleetReference, start_fleet
 from convoy_mav.link.upload import upload_fleet
 from convoy_mav.sim.fleet import Fleet
 from link_peers import make_start_plan_dir
@@ -152,3 +152,33 @@ def test_keep_phase_on_a_lossy_link_holds_spacing_without_driving_the_first_join
     worst = max(abs(r[n] - statistics.mean(v for m, v in r.items() if m != n)) for r in full for n in r)
     assert worst < 1.0, worst
     assert speeds == [22.0, 22.0, 22.0]      # planned airspeed restored, even over the lossy link
+
+
+def test_fleet_reference_counts_only_settled_aircraft_with_fresh_samples():
+    ref = FleetReference(settle_s=8.0, stale_s=4.0)
+    for t in range(0, 20):                       # uav1 on its circle from t=0, ahead by 3 s
+        ref.update("uav1", float(t), 3.0)
+    assert ref.reference_s({"uav1": 19.0}) is None          # alone: no "other UAVs"
+    for t in range(12, 20):                      # uav2 joined at t=12: 7 s on the circle, joining
+        ref.update("uav2", float(t), -9.0)
+    assert ref.reference_s({"uav1": 19.0, "uav2": 19.0}) is None
+    ref.update("uav2", 20.0, -1.0)               # 8 s on the circle: settled
+    ref.update("uav1", 20.0, 3.0)
+    assert ref.reference_s({"uav1": 20.0, "uav2": 20.0}) == 1.0
+    for t in range(0, 21):
+        ref.update("uav3", float(t), 2.0)
+    assert ref.reference_s({"uav1": 20.0, "uav2": 20.0, "uav3": 20.0}) == 2.0
+    # uav2's samples stop coming through: after stale_s it no longer pulls the median
+    for t in range(21, 26):
+        ref.update("uav1", float(t), 3.0)
+        ref.update("uav3", float(t), 2.0)
+    assert ref.reference_s({"uav1": 25.0, "uav2": 25.0, "uav3": 25.0}) == 2.5
+    # ... and when they resume, it must settle again (a gap longer than stale_s restarts the stretch)
+    ref.update("uav2", 26.0, -1.0)
+    assert not ref.settled("uav2", 26.0)
+    ref.update("uav2", 30.0, -1.0)
+    ref.update("uav2", 34.0, -1.0)
+    assert ref.settled("uav2", 34.0)
+    # leaving the circle (not on the loiter item, or far from it) ends the stretch at once
+    ref.update("uav3", 26.0, None)
+    assert not ref.settled("uav3", 26.0)
