@@ -48,7 +48,9 @@ class PymavlinkVehicle:
     def home(self, timeout_s: float = 3.0) -> tuple[float, float, float] | None:
         msg = self.link.latest(self.sysid, "HOME_POSITION")
         if msg is None:
-            msg = self.client.request_message("HOME_POSITION", MSG_ID_HOME_POSITION, timeout_s / 2)
+            # the whole budget for the preferred request: on a lossy link each try is a coin
+            # toss (20 % loss each way: 0.64), so 3 tries failed about 1 run in 20
+            msg = self.client.request_message("HOME_POSITION", MSG_ID_HOME_POSITION, timeout_s)
         if msg is None:    # older firmware: MAV_CMD_GET_HOME_POSITION
             try:
                 self.client.command(MAV_CMD_GET_HOME_POSITION, (), "MAV_CMD_GET_HOME_POSITION", retries=1)

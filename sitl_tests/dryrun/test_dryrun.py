@@ -95,3 +95,15 @@ def test_other_bundled_scenarios_hold_their_plans(tmp_path, scenario):
     assert rep["failures"] == [] and rc == 0
     assert rep["coverage"]["covered_fraction"] >= 0.995
     assert "unbounded" in (out / "report.md").read_text() or scenario != "wide_sensor"
+
+
+def test_plan_holds_over_a_lossy_link(tmp_path):
+    """20 % loss each way, with duplication and reordering, on every link: uploads still verify
+    and phase keeping still holds the handoffs (commands retried in vehicle time)."""
+    out = tmp_path / "lossy"
+    rc = main(["dryrun", str(MISSIONS / "default.toml"), "--out", str(out), "--speedup", "25", "--laps", "2",
+               "--loss", "0.2", "--duplicate", "0.05", "--reorder", "0.05", "--seed", "1"])
+    rep = json.loads((out / "report.json").read_text())
+    assert rep["failures"] == [] and rc == 0
+    assert all(u["status"] == "verified" for u in rep["upload"])
+    assert rep["coverage"]["covered_fraction"] >= 0.995
