@@ -96,3 +96,35 @@ def mavsdk_ground(autopilot_id: int):
         if conn is not None:
             conn.close()
         m.destroy()
+
+
+def fly_mission(plan, ap, f, items, seqs, *, start_heading_deg: float, max_bank_deg: float,
+                t_end_s: float, release: bool = False) -> list[float]:
+    """Fly one built mission on the project's simulated autopilot (lock-step, no sockets) and
+    return the times (s after T0) it entered the convoy disk while flying its circle item.
+    release: the ground's release of form (b), setting the join item current at f.t_exit_s."""
+    import math
+
+    from convoy_mav.geo import geodetic2enu
+    from convoy_mav.sim.aircraft import Aircraft, SimItem
+
+    ac = Aircraft(personality=ap.autopilot, home_lat_deg=plan.launch_lat_deg, home_lon_deg=plan.launch_lon_deg,
+                  home_alt_amsl_m=plan.launch_alt_amsl_m,       # at the field: true airspeed, wider loiters
+                  airspeed_mps=ap.airspeed_mps, max_bank_deg=max_bank_deg,
+                  wind_speed_mps=plan.scenario.wind.speed_mps, wind_from_deg=plan.scenario.wind.from_deg,
+                  start_heading_deg=start_heading_deg)
+    ac.set_mission([SimItem(seq=i.seq, frame=i.frame, command=i.command, param1=i.param1, param2=i.param2,
+                            param3=i.param3, param4=i.param4, x=i.x, y=i.y, z=i.z) for i in items])
+    assert ac.arm(True) and ac.set_mode("AUTO")
+    released, inside, entries = False, False, []
+    while ac.time_s < t_end_s:
+        if release and not released and ac.time_s >= f.t_exit_s:
+            ac.set_current(seqs["join"])
+            released = True
+        ac.step(0.2)
+        e, n, _ = geodetic2enu(ac.lat_deg, ac.lon_deg, 0.0, plan.convoy_lat_deg, plan.convoy_lon_deg, 0.0)
+        now_in = math.hypot(e, n) <= plan.sensor_radius_m
+        if now_in and not inside and ac.current_seq == seqs["circle"]:
+            entries.append(ac.time_s)
+        inside = now_in
+    return entries

@@ -14,7 +14,7 @@ from convoy_mav.geo import geodetic2enu
 from convoy_mav.missions import build as B
 from convoy_mav.missions import timeline as tl
 
-from mission_fixtures import plan_for
+from mission_fixtures import fly_mission, plan_for
 
 SIM_ROLL_LIMIT_DEG = 45.0     # ArduPlane ROLL_LIMIT_DEG default, which the fake vehicles use
 
@@ -58,24 +58,9 @@ def _built_on_heading(name: str, heading_deg: float | None):
 def _first_entry_error_s(plan, ap, f, items, seqs, launch_heading_deg: float) -> float:
     """Fly one mission in the simulated autopilot launched on launch_heading_deg; the flown minus
     planned time of the first entry into the convoy disk from the protection circle."""
-    from convoy_mav.sim.aircraft import Aircraft, SimItem
-
-    ac = Aircraft(personality=ap.autopilot, home_lat_deg=plan.launch_lat_deg, home_lon_deg=plan.launch_lon_deg,
-                  home_alt_amsl_m=plan.launch_alt_amsl_m, airspeed_mps=ap.airspeed_mps,
-                  max_bank_deg=SIM_ROLL_LIMIT_DEG, wind_speed_mps=plan.scenario.wind.speed_mps,
-                  wind_from_deg=plan.scenario.wind.from_deg, start_heading_deg=launch_heading_deg)
-    ac.set_mission([SimItem(seq=i.seq, frame=i.frame, command=i.command, param1=i.param1, param2=i.param2,
-                            param3=i.param3, param4=i.param4, x=i.x, y=i.y, z=i.z) for i in items])
-    assert ac.arm(True) and ac.set_mode("AUTO")
     planned = f.entry_times_s[0]
-    inside, entries = False, []
-    while ac.time_s < planned + 15.0:
-        ac.step(0.2)
-        e, n, _ = geodetic2enu(ac.lat_deg, ac.lon_deg, 0.0, plan.convoy_lat_deg, plan.convoy_lon_deg, 0.0)
-        now_in = math.hypot(e, n) <= plan.sensor_radius_m
-        if now_in and not inside and ac.current_seq == seqs["circle"]:
-            entries.append(ac.time_s)
-        inside = now_in
+    entries = fly_mission(plan, ap, f, items, seqs, start_heading_deg=launch_heading_deg,
+                          max_bank_deg=SIM_ROLL_LIMIT_DEG, t_end_s=planned + 15.0)
     assert entries, f"{ap.name} never entered the convoy disk from its circle"
     return min(entries, key=lambda t: abs(t - planned)) - planned
 

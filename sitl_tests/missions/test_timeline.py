@@ -9,11 +9,11 @@ import math
 import numpy as np
 import pytest
 
-from convoy_mav.geo import distance_m, geodetic2enu
+from convoy_mav.geo import distance_m
 from convoy_mav.missions import commands as C
 from convoy_mav.missions import timeline as tl
 
-from mission_fixtures import built
+from mission_fixtures import built, fly_mission
 
 SCEN = ["default", "px4", "windy"]
 
@@ -151,28 +151,9 @@ def test_transit_layers_keep_min_separation():
 
 def _fly(plan, ap, f, items, seqs, timing, t_end):
     """Fly one mission in the simulated autopilot; entry times into the convoy disk while circling."""
-    from convoy_mav.sim.aircraft import Aircraft, SimItem
-
-    ac = Aircraft(personality=ap.autopilot, home_lat_deg=plan.launch_lat_deg, home_lon_deg=plan.launch_lon_deg,
-                  home_alt_amsl_m=plan.launch_alt_amsl_m,       # at the field: true airspeed, wider loiters
-                  airspeed_mps=ap.airspeed_mps, max_bank_deg=plan.scenario.aircraft.max_bank_deg or 45.0,
-                  wind_speed_mps=plan.scenario.wind.speed_mps, wind_from_deg=plan.scenario.wind.from_deg,
-                  start_heading_deg=f.takeoff_heading_deg)
-    ac.set_mission([SimItem(seq=i.seq, frame=i.frame, command=i.command, param1=i.param1, param2=i.param2,
-                            param3=i.param3, param4=i.param4, x=i.x, y=i.y, z=i.z) for i in items])
-    assert ac.arm(True) and ac.set_mode("AUTO")
-    released, inside, entries = False, False, []
-    while ac.time_s < t_end:
-        if timing == "release" and not released and ac.time_s >= f.t_exit_s:
-            ac.set_current(seqs["join"])                 # the ground's release (form b)
-            released = True
-        ac.step(0.2)
-        e, n, _ = geodetic2enu(ac.lat_deg, ac.lon_deg, 0.0, plan.convoy_lat_deg, plan.convoy_lon_deg, 0.0)
-        now_in = math.hypot(e, n) <= plan.sensor_radius_m
-        if now_in and not inside and ac.current_seq == seqs["circle"]:
-            entries.append(ac.time_s)
-        inside = now_in
-    return entries
+    return fly_mission(plan, ap, f, items, seqs, start_heading_deg=f.takeoff_heading_deg,
+                       max_bank_deg=plan.scenario.aircraft.max_bank_deg or 45.0, t_end_s=t_end,
+                       release=timing == "release")
 
 
 @pytest.mark.parametrize("name", SCEN)
