@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from convoy_mav.cli.link_args import add_link_arguments
+
 NAME = "start"
 HELP = "start each aircraft at its scheduled offset and monitor phase and handoff spacing"
 ORDER = 55
@@ -18,10 +20,7 @@ DESCRIPTION = (
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("plan_dir", metavar="DIR", help="directory written by `convoy-mav plan --out` and uploaded")
-    p.add_argument("--connect", action="append", default=[], metavar="URL",
-                   help="udpin:0.0.0.0:14550, udpout:HOST:PORT, tcp:HOST:PORT or /dev/ttyACM0,57600; repeatable")
-    p.add_argument("--map", metavar="NAME=SYSID,...", help="aircraft to system id, overriding plan.json")
-    p.add_argument("--signing-key", metavar="KEY", help="MAVLink 2 signing passphrase or 64 hex digits")
+    add_link_arguments(p)
     p.add_argument("--keep-phase", action="store_true",
                    help="correct timing drift with small airspeed changes (DO_CHANGE_SPEED)")
     p.add_argument("--phase-reference", choices=("fleet", "plan"), default="fleet",

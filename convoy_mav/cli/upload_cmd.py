@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from convoy_mav.cli.link_args import add_link_arguments
+
 NAME = "upload"
 HELP = "upload each aircraft's mission from a plan directory over MAVLink, verified"
 ORDER = 50
@@ -17,13 +19,8 @@ DESCRIPTION = (
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("plan_dir", metavar="DIR", help="directory written by `convoy-mav plan --out`")
-    p.add_argument("--connect", action="append", default=[], metavar="URL",
-                   help="udpin:0.0.0.0:14550, udpout:HOST:PORT, tcp:HOST:PORT or /dev/ttyACM0,57600; "
-                        "repeat for several links")
+    add_link_arguments(p)
     p.add_argument("--backend", choices=("pymavlink", "mavsdk"), default="pymavlink")
-    p.add_argument("--map", metavar="NAME=SYSID,...", help="aircraft to system id, overriding plan.json")
-    p.add_argument("--signing-key", metavar="KEY",
-                   help="MAVLink 2 signing: a passphrase (SHA-256, as MAVProxy) or 64 hex digits")
     p.add_argument("--max-home-distance", type=float, default=500.0, metavar="M",
                    help="refuse a vehicle whose home is farther than this from the plan's launch "
                         "(metres; 0 skips the check; default 500)")
