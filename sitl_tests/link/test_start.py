@@ -7,6 +7,7 @@ import signal
 import statistics
 import threading
 
+import numpy as np
 import pytest
 
 from convoy_mav.cli import main
@@ -143,13 +144,24 @@ def test_keep_phase_on_a_lossy_link_holds_spacing_without_driving_the_first_join
     assert all(18.0 <= v <= 26.0 for t, name, v in rep.speed_commands)
     # over the last lap every aircraft's error relative to the other two is within 1 s (the
     # default scenario's handoff slack is 3.15 s)
-    rows = {}
-    for t, name, ahead in rep.samples:
-        if t >= duration_s - rep.lap_s:
-            rows.setdefault(round(t), {})[name] = ahead
-    full = [r for r in rows.values() if len(r) == 3]
-    assert len(full) > rep.lap_s / 4, len(full)
-    worst = max(abs(r[n] - statistics.mean(v for m, v in r.items() if m != n)) for r in full for n in r)
+    # (samples of the three rarely share a time on a lossy sped-up link, so each aircraft's
+    # error is interpolated onto one grid over the last lap and compared at every instant)
+    t_from = duration_s - rep.lap_s
+    per = {}
+    for t, name, ahead in sorted(rep.samples):
+        if t >= t_from:
+            per.setdefault(name, ([], []))
+            per[name][0].append(t)
+            per[name][1].append(ahead)
+    assert len(per) == 3 and all(len(ts) > rep.lap_s / 4 for ts, _ in per.values()), \
+        {n: len(ts) for n, (ts, _) in per.items()}
+    lo = max(ts[0] for ts, _ in per.values())
+    hi = min(ts[-1] for ts, _ in per.values())
+    grid = np.arange(lo, hi, 0.5)
+    assert grid.size > rep.lap_s, (lo, hi)
+    err = {n: np.interp(grid, ts, a) for n, (ts, a) in per.items()}
+    worst = max(float(np.max(np.abs(err[n] - np.mean([err[m] for m in err if m != n], axis=0))))
+                for n in err)
     assert worst < 1.0, worst
     assert speeds == [22.0, 22.0, 22.0]      # planned airspeed restored, even over the lossy link
 
