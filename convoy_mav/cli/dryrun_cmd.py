@@ -14,7 +14,8 @@ ORDER = 10
 HELP = "plan, upload to simulated aircraft over MAVLink, fly, and measure convoy coverage"
 DESCRIPTION = (
     "Plan the scenario, export the missions, start a fleet of fake ArduPilot/PX4 vehicles on "
-    "127.0.0.1, upload and verify every mission over MAVLink with the same code as `upload`, start "
+    "127.0.0.1 (or, with --connect, use vehicles you run: ArduPilot or PX4 SITL, hardware in the "
+    "loop), upload and verify every mission over MAVLink with the same code as `upload`, start "
     "them with the same code as `start`, record the telemetry, and measure coverage of the convoy "
     "against the plan. Writes OUT/plan/, OUT/telemetry.tlog, OUT/report.json, OUT/report.md and "
     "OUT/coverage.png. Exit code 0: the plan held; 1: it did not (report says why); 2: bad input."
@@ -52,6 +53,15 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-keep-phase", action="store_true", help="do not correct phase drift with airspeed")
     p.add_argument("--late", type=_late, action="append", default=[], metavar="NAME=SECONDS",
                    help="start this aircraft late (rehearse a late start); repeatable")
+    p.add_argument("--connect", action="append", default=[], metavar="URL",
+                   help="fly vehicles you run instead of fake ones (repeat per vehicle or link; e.g. "
+                   "tcp:127.0.0.1:5760 for ArduPilot SITL, udpin:127.0.0.1:14550 for PX4 SITL); they are "
+                   "waited for until ready to arm, then armed normally, never force-armed")
+    p.add_argument("--start", choices=("scheduled", "common"), default="scheduled",
+                   help="scheduled (default): this tool's start, each aircraft at its offset, phase kept "
+                   "in flight; common: arm all, switch all to AUTO at one instant, no correction after")
+    p.add_argument("--ready-timeout", type=float, default=300.0, metavar="SECONDS",
+                   help="with --connect: how long to wait for the vehicles to be ready to arm (default 300)")
     p.add_argument("--seed", type=int, default=0, help="random seed of the simulated link faults and gusts")
     p.add_argument("--json", action="store_true", help="print the report as JSON instead of the summary")
 
@@ -66,7 +76,8 @@ def run(args: argparse.Namespace) -> int:
         raise PlanError(f"--out {out}: exists and is not a directory")
     opts = DryRunOptions(speedup=args.speedup, laps=args.laps, settle_laps=args.settle_laps, loss=args.loss, duplicate=args.duplicate,
                          reorder=args.reorder, backend=args.backend, keep_phase=not args.no_keep_phase,
-                         timing=args.timing, seed=args.seed, late_s=dict(args.late))
+                         timing=args.timing, seed=args.seed, late_s=dict(args.late),
+                         connect=tuple(args.connect), start=args.start, ready_timeout_s=args.ready_timeout)
     quiet = args.json
     rep = run_dryrun(scenario, out, opts, log=(lambda *a, **k: None) if quiet else print,
                      status=None if quiet else sys.stdout)

@@ -51,7 +51,9 @@ def analyse(plan_doc: dict, *, upload, start, tracks: dict, window: tuple[float,
     rep: dict = {
         "scenario": plan_doc.get("scenario_source"),
         "options": {k: getattr(options, k) for k in ("speedup", "laps", "loss", "duplicate", "reorder",
-                                                     "backend", "keep_phase", "timing", "seed")},
+                                                     "backend", "timing", "seed", "start")}
+                   | {"keep_phase": getattr(options, "keep_phase_effective", options.keep_phase)}
+                   | ({"speedup": None} if getattr(options, "connect", ()) else {}),   # theirs, measured
         "planned": {
             "n_required": plan_doc["n_required"], "n_aircraft": plan_doc["n_aircraft"],
             "turn_radius_m": plan_doc["turn_radius_m"], "sensor_radius_m": r, "lap_s": lap,
@@ -181,6 +183,23 @@ def _num(v, fmt: str = ".2f", none: str = "unbounded") -> str:
     return none if v is None else format(v, fmt)
 
 
+def _flown_lines(flown: dict | None) -> list[str]:
+    """Which vehicles flew and how they were started."""
+    if not flown:
+        return []
+    how = ("all armed, then switched to their missions at one instant; no correction in flight"
+           if flown["start"] == "common" else
+           "each started at its scheduled offset by `convoy-mav start`" +
+           (", phase kept by airspeed" if flown.get("keep_phase") else ", no phase keeping"))
+    lines = ["", "## Vehicles", "",
+             f"- {'fake vehicles started by the dry run' if flown['vehicles'] == 'fake' else 'vehicles run by the user'}"
+             f" on {', '.join(flown['connections'])}", f"- start: {flown['start']} ({how})"]
+    for name, v in (flown.get("ready") or {}).items():
+        lines.append(f"- {name}: sysid {v['sysid']}, {v['autopilot']} (MAV_TYPE {v['mav_type']}) on {v['link']}, "
+                     f"ready to arm, armed normally")
+    return lines
+
+
 def report_markdown(rep: dict) -> str:
     p = rep["planned"]
     lines = [f"# Dry run: {rep.get('scenario')}", "",
@@ -190,7 +209,7 @@ def report_markdown(rep: dict) -> str:
              f"r {p['sensor_radius_m']:.1f} m, lap {p['lap_s']:.2f} s, dwell {_num(p['dwell_s'])} s per lap",
              f"- expected coverage {p['covered_fraction']:.1%}, handoff slack {_num(p['handoff_slack_s'])} s, "
              f"flown-radius margin {p['radius_error_m']} m",
-             f"- options: {rep['options']}", "", "## Upload", "",
+             f"- options: {rep['options']}", *_flown_lines(rep.get("flown")), "", "## Upload", "",
              "| aircraft | sysid | result | attempts | time s | detail |", "|---|---|---|---|---|---|"]
     for u in rep["upload"]:
         lines.append(f"| {u['aircraft']} | {u['sysid']} | {u['status']} | {u['attempts']} | {u['elapsed_s']} | "

@@ -55,7 +55,9 @@ MAV_CMD_DO_SET_MODE = 176
 MAV_CMD_COMPONENT_ARM_DISARM = 400
 MAV_CMD_MISSION_START = 300
 MAV_CMD_DO_CHANGE_SPEED = 178
+ARDUPLANE_MANUAL = 0
 ARDUPLANE_AUTO = 10
+START_MODES = ("scheduled", "common")
 PX4_AUTO_MISSION = (4 << 16) | (4 << 24)     # main mode AUTO, sub mode MISSION
 _TIME_MSGS = ("SYSTEM_TIME", "GLOBAL_POSITION_INT", "ATTITUDE", "LOCAL_POSITION_NED")
 
@@ -272,6 +274,8 @@ class StartReport:
     samples: list[tuple[float, str, float]] = field(default_factory=list)   # (t_s, name, ahead_s)
     speed_commands: list[tuple[float, str, float]] = field(default_factory=list)  # (t_s, name, mps)
     interrupted: bool = False
+    start_mode: str = "scheduled"          # "scheduled" (each at its offset) | "common" (all at once)
+    keep_phase: bool = False
 
     def status(self, name: str) -> AircraftStatus:
         return next(s for s in self.statuses if s.name == name)
@@ -325,6 +329,47 @@ def _start_one(client: MissionClient, info: VehicleInfo, a: AircraftTiming, arm_
         if not info.armed:
             _arm(client, arm_timeout_s)
         client.command(MAV_CMD_MISSION_START, (0, 0), "MAV_CMD_MISSION_START")
+
+
+def _arm_in_place(client: MissionClient, info: VehicleInfo, a: AircraftTiming, arm_timeout_s: float) -> None:
+    """Common start, before T0: arm normally without starting the mission. A disarmed ArduPlane
+    left in AUTO would take off the moment it is armed, so it is put in MANUAL first (on the
+    ground, throttle at idle, it just sits)."""
+    if info.armed:
+        return
+    if a.autopilot == "ardupilot" and info.custom_mode == ARDUPLANE_AUTO:
+        client.command(MAV_CMD_DO_SET_MODE, (1, ARDUPLANE_MANUAL), "MAV_CMD_DO_SET_MODE MANUAL")
+    _arm(client, arm_timeout_s)
+
+
+def _switch_to_mission(client: MissionClient, a: AircraftTiming) -> None:
+    """Common start, at T0: every armed aircraft into its mission, as an operator flicking each to
+    AUTO would (ArduPlane: mode AUTO runs the mission from item 1; PX4: MISSION_START)."""
+    if a.autopilot == "ardupilot":
+        client.command(MAV_CMD_DO_SET_MODE, (1, ARDUPLANE_AUTO), "MAV_CMD_DO_SET_MODE AUTO")
+    else:
+        client.command(MAV_CMD_MISSION_START, (0, 0), "MAV_CMD_MISSION_START")
+
+
+def _all_at_once(names, fn: Callable[[str], None]) -> dict[str, str]:
+    """Run fn(name) for every name in parallel threads released together; name -> error text."""
+    errors: dict[str, str] = {}
+    go = threading.Event()
+
+    def one(name: str) -> None:
+        go.wait()
+        try:
+            fn(name)
+        except ConvoyMavError as exc:
+            errors[name] = str(exc)
+
+    threads = [threading.Thread(target=one, args=(n,), daemon=True, name=f"common {n}") for n in names]
+    for th in threads:
+        th.start()
+    go.set()
+    for th in threads:
+        th.join()
+    return errors
 
 
 def change_speed(client: MissionClient, airspeed_mps: float, retries: int = 2) -> None:
@@ -456,8 +501,13 @@ def start_fleet(plan_dir: str | Path, connections: list[str], *, sysid_map: dict
                 delays_s: dict[str, float] | None = None, status_period_s: float = 1.0,
                 position_rate_hz: float = 20.0, out=None, stop: threading.Event | None = None,
                 discover_timeout_s: float = 5.0, timeouts: Timeouts = Timeouts(),
-                on_message: Callable | None = None) -> StartReport:
+                on_message: Callable | None = None, start_mode: str = "scheduled") -> StartReport:
     """Start each aircraft at its scheduled offset and monitor its phase; return what was measured.
+
+    start_mode: "scheduled" (default) starts each aircraft at its offset from plan.json, as above;
+    "common" arms every aircraft normally, then switches all to their missions at one instant
+    (T0) and steers nothing afterwards: how an operator without this tool would fly the missions,
+    so the missions' own timing is judged alone (keep_phase must be off; needs mission timing).
 
     duration_s: monitoring length in VEHICLE seconds after T0 (None: until Ctrl-C or `stop`).
     delays_s: extra start delay (vehicle s) per aircraft name (e.g. to rehearse a late starter).
@@ -474,11 +524,21 @@ def start_fleet(plan_dir: str | Path, connections: list[str], *, sysid_map: dict
     out = out if out is not None else sys.stdout
     if phase_reference not in ("fleet", "plan"):
         raise LinkError(f"phase_reference {phase_reference!r}: expected 'fleet' or 'plan'")
+    if start_mode not in START_MODES:
+        raise LinkError(f"--start {start_mode!r}: expected one of {', '.join(START_MODES)}")
+    if start_mode == "common" and keep_phase:
+        raise LinkError("--start common steers nothing after T0; it cannot be combined with --keep-phase")
     pm = load_plan_missions(plan_dir)
+    if start_mode == "common" and (pm.plan.get("missions") or {}).get("timing", "mission") != "mission":
+        raise LinkError("--start common flies the missions' own timing; this plan releases its aircraft "
+                        "from the ground (plan --timing release): use the scheduled start")
     delays_s = delays_s or {}
     unknown = sorted(set(delays_s) - {a.name for a in pm.aircraft})
     if unknown:
         raise LinkError(f"--delay {unknown[0]}: not an aircraft of the plan")
+    if start_mode == "common" and any(delays_s.values()):
+        raise LinkError("--start common starts every aircraft at one instant; a late start needs the "
+                        "scheduled start")
     report: StartReport | None = None
     with GroundStation(connections, signing_key=signing_key, on_message=on_message) as gs:
         discovered = None
@@ -500,7 +560,8 @@ def start_fleet(plan_dir: str | Path, connections: list[str], *, sysid_map: dict
         horizon = horizon_s if horizon_s is not None else ft.lap_s
         statuses = [AircraftStatus(a.name, a.sysid) for a in ft.aircraft]
         st = {s.name: s for s in statuses}
-        report = StartReport(statuses, ft.lap_s, {a.name: a.first_entry_s for a in ft.aircraft})
+        report = StartReport(statuses, ft.lap_s, {a.name: a.first_entry_s for a in ft.aircraft},
+                             start_mode=start_mode, keep_phase=keep_phase)
         stop = stop or threading.Event()
 
         # position often enough to time entries in vehicle time (real GCSs set stream rates too)
@@ -528,16 +589,29 @@ def start_fleet(plan_dir: str | Path, connections: list[str], *, sysid_map: dict
                 clients[a.name].command(511, (33, 1e6 / position_rate_hz), "MAV_CMD_SET_MESSAGE_INTERVAL")
             except ConvoyMavError:
                 pass
-        prep_errors = []
-        for a in ft.aircraft:
-            try:
-                _prepare_one(clients[a.name], found[a.sysid][1], a)
-            except ConvoyMavError as exc:
-                prep_errors.append(str(exc))
-        if prep_errors:
-            raise LinkError("; ".join(prep_errors) + " (no aircraft was started)")
-        # T0 on each vehicle's own clock; a delayed aircraft simply starts later on it
-        t0 = {a.name: clocks[a.name].now_s() for a in ft.aircraft}
+        by_name = {a.name: a for a in ft.aircraft}
+        if start_mode == "common":
+            errs = _all_at_once(by_name, lambda n: _arm_in_place(clients[n], found[by_name[n].sysid][1],
+                                                                 by_name[n], arm_timeout_s))
+            if errs:
+                raise LinkError("; ".join(f"{n}: {e}" for n, e in errs.items()) + " (no aircraft was started; "
+                                "any that armed are still on the ground)")
+            t0 = {a.name: clocks[a.name].now_s() for a in ft.aircraft}
+            errs = _all_at_once(by_name, lambda n: _switch_to_mission(clients[n], by_name[n]))
+            for a in ft.aircraft:
+                st[a.name].started = a.name not in errs
+                st[a.name].error = errs.get(a.name, "")
+        else:
+            prep_errors = []
+            for a in ft.aircraft:
+                try:
+                    _prepare_one(clients[a.name], found[a.sysid][1], a)
+                except ConvoyMavError as exc:
+                    prep_errors.append(str(exc))
+            if prep_errors:
+                raise LinkError("; ".join(prep_errors) + " (no aircraft was started)")
+            # T0 on each vehicle's own clock; a delayed aircraft simply starts later on it
+            t0 = {a.name: clocks[a.name].now_s() for a in ft.aircraft}
         for a in ft.aircraft:
             st[a.name].t0_vehicle_s = t0[a.name]
 
@@ -545,10 +619,10 @@ def start_fleet(plan_dir: str | Path, connections: list[str], *, sysid_map: dict
             return clocks[name].now_s() - t0[name]
 
         actions: list[threading.Thread] = []
-        to_start = {a.name: a.start_s + delays_s.get(a.name, 0.0) for a in ft.aircraft}
+        to_start = {} if start_mode == "common" else \
+            {a.name: a.start_s + delays_s.get(a.name, 0.0) for a in ft.aircraft}
         to_release = {a.name: a.release_s + delays_s.get(a.name, 0.0) for a in ft.aircraft
                       if a.release_s is not None and a.release_seq is not None}
-        by_name = {a.name: a for a in ft.aircraft}
         fleet_ref = FleetReference(settle_s if settle_s is not None else ft.lap_s / 4.0,
                                    stale_s if stale_s is not None else ft.lap_s / 8.0)
         speeds = {a.name: _SpeedCommander(a, speed_interval_s, speed_step_mps) for a in ft.aircraft}
