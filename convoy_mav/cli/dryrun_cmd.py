@@ -32,8 +32,19 @@ def _late(text: str) -> tuple[str, float]:
         raise argparse.ArgumentTypeError(f"--late {text!r}: expected NAME=SECONDS, e.g. uav2=10") from None
 
 
+def _sim_param(text: str) -> tuple[str, float]:
+    name, sep, val = text.partition("=")
+    try:
+        if not sep or not name.strip():
+            raise ValueError
+        return name.strip(), float(val)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--sim-param {text!r}: expected NAME=NUMBER, e.g. SIM_PITOT_SITL=1") from None
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("scenario", metavar="SCENARIO.toml", help="scenario file (see missions/)")
+    p.add_argument("scenario", metavar="SCENARIO.toml",
+                   help="scenario file (see missions/), or a plan directory written by `plan --out` to fly as it is")
     p.add_argument("--out", metavar="DIR", help="output directory (default: out/<scenario name>); "
                    "replaced only when the run completes")
     p.add_argument("--speedup", type=float, default=25.0,
@@ -62,6 +73,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    "in flight; common: arm all, switch all to AUTO at one instant, no correction after")
     p.add_argument("--ready-timeout", type=float, default=300.0, metavar="SECONDS",
                    help="with --connect: how long to wait for the vehicles to be ready to arm (default 300)")
+    p.add_argument("--sim-param", type=_sim_param, action="append", default=[], metavar="NAME=VALUE",
+                   help="fake vehicles: a parameter at boot, repeatable (e.g. SIM_PITOT_SITL=1 flies ArduPilot "
+                   "SITL's airspeed artifact, to compare with SITL logs)")
     p.add_argument("--seed", type=int, default=0, help="random seed of the simulated link faults and gusts")
     p.add_argument("--json", action="store_true", help="print the report as JSON instead of the summary")
 
@@ -77,7 +91,8 @@ def run(args: argparse.Namespace) -> int:
     opts = DryRunOptions(speedup=args.speedup, laps=args.laps, settle_laps=args.settle_laps, loss=args.loss, duplicate=args.duplicate,
                          reorder=args.reorder, backend=args.backend, keep_phase=not args.no_keep_phase,
                          timing=args.timing, seed=args.seed, late_s=dict(args.late),
-                         connect=tuple(args.connect), start=args.start, ready_timeout_s=args.ready_timeout)
+                         connect=tuple(args.connect), start=args.start, ready_timeout_s=args.ready_timeout,
+                         sim_params=dict(args.sim_param))
     quiet = args.json
     rep = run_dryrun(scenario, out, opts, log=(lambda *a, **k: None) if quiet else print,
                      status=None if quiet else sys.stdout)

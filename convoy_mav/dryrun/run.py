@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import io
 import math
+import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TextIO
@@ -46,6 +47,7 @@ class DryRunOptions:
     connect: tuple[str, ...] = ()    # vehicles the user runs (connection strings); () = fake fleet
     start: str = "scheduled"         # "scheduled" (this tool's start) | "common" (all to AUTO at once)
     ready_timeout_s: float = 300.0   # wall seconds to wait for --connect vehicles to be ready to arm
+    sim_params: dict[str, float] = field(default_factory=dict)   # fake fleet: parameters at boot
 
     def check(self) -> None:
         if not (self.speedup > 0 and math.isfinite(self.speedup)):
@@ -67,6 +69,8 @@ class DryRunOptions:
             raise PlanError("--start common flies the missions' own timing; it needs --timing mission")
         if self.start == "common" and self.late_s:
             raise PlanError("--late: needs the scheduled start (--start common starts all at one instant)")
+        if self.connect and self.sim_params:
+            raise PlanError("--sim-param: sets parameters of the fake fleet; not available with --connect")
         if self.connect and (self.loss or self.duplicate or self.reorder):
             raise PlanError("--loss/--duplicate/--reorder: degrade the simulated links of the fake fleet; "
                             "not available with --connect")
@@ -94,86 +98,35 @@ def run_dryrun(scenario_path: str | Path, out_dir: str | Path, options: DryRunOp
                *, log=print, status: TextIO | None = None) -> dict:
     """Run the whole dry run; write `out_dir` atomically; return the report dict.
 
+    `scenario_path` is a scenario TOML (planned and exported here), or a plan directory written
+    by `convoy-mav plan --out` (flown as it is: e.g. a recorded SITL flight's missions).
     `out_dir` gets: plan/ (what `plan --out` writes), telemetry.tlog, report.json, report.md,
     coverage.png. An existing `out_dir` is replaced only when the run completes; a run that
     completes with a failing verdict is still written (it is a result), and report["passed"]
     says so. `status` gets start_fleet's live status lines (None: discarded).
     """
     # imports here keep `import convoy_mav.dryrun` light and the layering visible
-    from convoy_mav.dryrun.recorder import TelemetryRecorder
-    from convoy_mav.dryrun.report import analyse, flown_lap_s, write_report
     from convoy_mav.export import read_plan_dir, write_plan_dir
-    from convoy_mav.link.start import start_fleet
-    from convoy_mav.link.upload import upload_fleet
     from convoy_mav.plan import make_plan
     from convoy_mav.scenario import load_scenario
-    from convoy_mav.sim.fleet import Fleet
 
     options.check()
-    scenario = load_scenario(scenario_path)
-    plan = make_plan(scenario)
-    autopilots = {a.autopilot for a in plan.aircraft}
-    if len(autopilots) != 1:
-        raise PlanError(f"aircraft.autopilot: mixed {sorted(autopilots)}; the dry run flies one personality")
-    sysids = [a.sysid for a in plan.aircraft]
-    if sysids != list(range(sysids[0], sysids[0] + len(sysids))):
-        raise PlanError(f"aircraft.sysids: {sysids}; the dry run needs consecutive system ids")
+    src = Path(scenario_path)
+    if src.is_dir():
+        read_plan_dir(src)               # a plan directory: refuse a broken one before anything starts
+        def write_plan(plan_dir: Path) -> None:
+            shutil.copytree(src, plan_dir, ignore=shutil.ignore_patterns("backups"))
+    else:
+        plan = make_plan(load_scenario(src))
+        def write_plan(plan_dir: Path) -> None:
+            write_plan_dir(plan, plan_dir, timing=options.timing)
     result: dict = {}
 
     def build(tmp: Path) -> None:
         plan_dir = tmp / PLAN_SUBDIR
-        write_plan_dir(plan, plan_dir, timing=options.timing)
+        write_plan(plan_dir)
         plan_doc, _missions = read_plan_dir(plan_dir)
-        t_from, t_to = _window(plan_doc, options.laps, options.settle_laps)
-        where = f"{len(options.connect)} vehicle connection(s)" if options.connect else \
-            f"a fake fleet at {options.speedup:g}x"
-        log(f"dry run: {plan.n_aircraft} x {next(iter(autopilots))}, R {plan.turn_radius_m:.1f} m, "
-            f"r {plan.sensor_radius_m:.1f} m, lap {plan.lap_s:.1f} s; flying to t = {t_to:.0f} s "
-            f"on {where}, {options.start} start")
-        if options.connect:
-            fly(tmp, plan_dir, plan_doc, list(options.connect), (t_from, t_to), vehicles="connected")
-            return
-        wind = plan_doc.get("wind") or {}
-        with Fleet(count=plan.n_aircraft, autopilot=next(iter(autopilots)), sysid_base=sysids[0],
-                   home=(plan.launch_lat_deg, plan.launch_lon_deg, plan.launch_alt_amsl_m),
-                   speedup=options.speedup,
-                   wind=(float(wind.get("speed_mps") or 0.0), float(wind.get("from_deg") or 0.0)),
-                   loss=options.loss, duplicate=options.duplicate, reorder=options.reorder,
-                   airspeed_mps=plan.aircraft[0].airspeed_mps, seed=options.seed,
-                   # lined up for take-off as the plan says, as the ground crew would
-                   headings_deg=[float(a.get("takeoff_heading_deg") or 0.0) for a in plan_doc["aircraft"]]
-                   ) as fleet:
-            fly(tmp, plan_dir, plan_doc, fleet.endpoints, (t_from, t_to), vehicles="fake")
-
-    def fly(tmp: Path, plan_dir: Path, plan_doc: dict, endpoints: list[str], window, *, vehicles: str) -> None:
-        t_from, t_to = window
-        flown = {"vehicles": vehicles, "connections": endpoints, "start": options.start,
-                 "keep_phase": options.keep_phase_effective}
-        if options.connect:
-            flown["ready"] = _wait_connected_ready(endpoints, plan, options, log)
-        up = upload_fleet(plan_dir, endpoints, backend=options.backend, progress=False, out=io.StringIO())
-        log(up.table())
-        if not up.ok:
-            rep, _ = analyse(plan_doc, upload=up, start=None, tracks={}, window=window, options=options,
-                             epoch_s=0.0)
-            result.update(rep, flown=flown)
-            write_report(tmp, result, {}, plan_doc)
-            return
-        with TelemetryRecorder(tmp / TLOG_NAME) as rec:
-            st = start_fleet(plan_dir, endpoints, duration_s=t_to + 2.0,
-                             keep_phase=options.keep_phase_effective, delays_s=dict(options.late_s),
-                             on_message=rec, out=status if status is not None else io.StringIO(),
-                             status_period_s=2.0, start_mode=options.start,
-                             arm_timeout_s=60.0 if options.connect else 10.0,
-                             position_rate_hz=options.position_hz * (1.0 if options.connect else options.speedup),
-                             horizon_s=options.phase_horizon_laps * flown_lap_s(plan_doc))
-            epoch_s = rec.epoch_us / 1e6
-        from convoy_mav.formats.tlog import read_tlog
-        tracks = read_tlog(tmp / TLOG_NAME)
-        rep, enu = analyse(plan_doc, upload=up, start=st, tracks=tracks, window=window,
-                           options=options, epoch_s=epoch_s)
-        result.update(rep, flown=flown)
-        write_report(tmp, result, enu, plan_doc)
+        result.update(_fly(tmp, plan_dir, plan_doc, options, log=log, status=status))
 
     try:
         atomic_replace_dir(out_dir, build)
@@ -182,13 +135,90 @@ def run_dryrun(scenario_path: str | Path, out_dir: str | Path, options: DryRunOp
     return result
 
 
-def _wait_connected_ready(endpoints: list[str], plan, options: DryRunOptions, log) -> dict:
+def _fleet_shape(plan_doc: dict) -> tuple[str, list[int]]:
+    """(autopilot, sysids) of the plan's aircraft, as one fake fleet can fly them."""
+    acs = plan_doc.get("aircraft") or []
+    autopilots = {a.get("autopilot") for a in acs}
+    if len(autopilots) != 1:
+        raise PlanError(f"aircraft.autopilot: mixed {sorted(map(str, autopilots))}; the dry run flies one personality")
+    sysids = [int(a["sysid"]) for a in acs]
+    if sysids != list(range(sysids[0], sysids[0] + len(sysids))):
+        raise PlanError(f"aircraft.sysids: {sysids}; the dry run needs consecutive system ids")
+    return next(iter(autopilots)), sysids
+
+
+def _fly(tmp: Path, plan_dir: Path, plan_doc: dict, options: DryRunOptions, *, log, status) -> dict:
+    """Upload, start, fly and measure the plan in `plan_dir`; write the report into `tmp`."""
+    from convoy_mav.sim.fleet import Fleet
+
+    autopilot, sysids = _fleet_shape(plan_doc)
+    window = _window(plan_doc, options.laps, options.settle_laps)
+    where = f"{len(options.connect)} vehicle connection(s)" if options.connect else \
+        f"a fake fleet at {options.speedup:g}x"
+    log(f"dry run: {len(sysids)} x {autopilot}, R {plan_doc['turn_radius_m']:.1f} m, "
+        f"r {plan_doc['sensor_radius_m']:.1f} m, lap {plan_doc['lap_s']:.1f} s; flying to t = {window[1]:.0f} s "
+        f"on {where}, {options.start} start")
+    if options.connect:
+        return _fly_on(tmp, plan_dir, plan_doc, list(options.connect), window, options, "connected",
+                       log=log, status=status)
+    wind = plan_doc.get("wind") or {}
+    acs = plan_doc["aircraft"]
+    with Fleet(count=len(sysids), autopilot=autopilot, sysid_base=sysids[0],
+               home=(plan_doc["launch_lat_deg"], plan_doc["launch_lon_deg"], plan_doc["launch_alt_amsl_m"]),
+               speedup=options.speedup,
+               wind=(float(wind.get("speed_mps") or 0.0), float(wind.get("from_deg") or 0.0)),
+               loss=options.loss, duplicate=options.duplicate, reorder=options.reorder,
+               airspeed_mps=float(acs[0]["airspeed_mps"]), seed=options.seed,
+               params=dict(options.sim_params) or None,
+               # lined up for take-off as the plan says, as the ground crew would
+               headings_deg=[float(a.get("takeoff_heading_deg") or 0.0) for a in acs]) as fleet:
+        return _fly_on(tmp, plan_dir, plan_doc, fleet.endpoints, window, options, "fake", log=log, status=status)
+
+
+def _fly_on(tmp: Path, plan_dir: Path, plan_doc: dict, endpoints: list[str], window, options: DryRunOptions,
+            vehicles: str, *, log, status) -> dict:
+    from convoy_mav.dryrun.recorder import TelemetryRecorder
+    from convoy_mav.dryrun.report import analyse, flown_lap_s, write_report
+    from convoy_mav.formats.tlog import read_tlog
+    from convoy_mav.link.start import start_fleet
+    from convoy_mav.link.upload import upload_fleet
+
+    t_from, t_to = window
+    flown = {"vehicles": vehicles, "connections": endpoints, "start": options.start,
+             "keep_phase": options.keep_phase_effective}
+    if options.connect:
+        flown["ready"] = _wait_connected_ready(endpoints, plan_doc, options, log)
+    up = upload_fleet(plan_dir, endpoints, backend=options.backend, progress=False, out=io.StringIO())
+    log(up.table())
+    if not up.ok:
+        rep, _ = analyse(plan_doc, upload=up, start=None, tracks={}, window=window, options=options, epoch_s=0.0)
+        rep["flown"] = flown
+        write_report(tmp, rep, {}, plan_doc)
+        return rep
+    with TelemetryRecorder(tmp / TLOG_NAME) as rec:
+        st = start_fleet(plan_dir, endpoints, duration_s=t_to + 2.0,
+                         keep_phase=options.keep_phase_effective, delays_s=dict(options.late_s),
+                         on_message=rec, out=status if status is not None else io.StringIO(),
+                         status_period_s=2.0, start_mode=options.start,
+                         arm_timeout_s=60.0 if options.connect else 10.0,
+                         position_rate_hz=options.position_hz * (1.0 if options.connect else options.speedup),
+                         horizon_s=options.phase_horizon_laps * flown_lap_s(plan_doc))
+        epoch_s = rec.epoch_us / 1e6
+    tracks = read_tlog(tmp / TLOG_NAME)
+    rep, enu = analyse(plan_doc, upload=up, start=st, tracks=tracks, window=window, options=options,
+                       epoch_s=epoch_s)
+    rep["flown"] = flown
+    write_report(tmp, rep, enu, plan_doc)
+    return rep
+
+
+def _wait_connected_ready(endpoints: list[str], plan_doc: dict, options: DryRunOptions, log) -> dict:
     """Vehicles the user runs: wait until each plan aircraft's vehicle is heard and ready to arm
     (fix, home, pre-arm checks), printing what each waits for. Returns what each said it is."""
     from convoy_mav.link.connection import AUTOPILOT_NAMES, GroundStation
     from convoy_mav.link.ready import wait_ready
 
-    sysids = {a.name: a.sysid for a in plan.aircraft}
+    sysids = {a["name"]: int(a["sysid"]) for a in plan_doc["aircraft"]}
     out = _LogWriter(log)
     with GroundStation(endpoints) as gs:
         found = gs.require(sysids.values(), timeout_s=min(30.0, options.ready_timeout_s))

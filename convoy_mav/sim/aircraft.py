@@ -94,6 +94,7 @@ ARDUPILOT_DEFAULTS: dict[str, float] = {
     "SIM_ORIGIN_S": 20.0,         # s after boot when GPS gives the field elevation (if disarmed)
     "SIM_TURN_EFF": 0.748,        # airframe turn efficiency, calibrated on SITL logs
     "SIM_AIR_TEMP_C": 30.0,       # simulated air temperature (SITL's)
+    "SIM_PITOT_SITL": 0.0,        # 1: ArduPilot SITL's pitot artifact (see _nav_tick); 0: real physics
 }
 
 PX4_DEFAULTS: dict[str, float] = {
@@ -733,16 +734,23 @@ class Aircraft:
                 if not self._ap:
                     self._set_current(seq)
                 self._run_do(it)
-                if not self._ap:
-                    self._emit(Event("reached", seq=seq))
+                self._emit(Event("reached", seq=seq))
                 seq += 1
                 continue
             if self._begin_nav(seq, it):
-                if self._ap:                            # ArduPlane runs the next DO items now
+                if self._ap and it.command == CMD_NAV_TAKEOFF:
+                    # SITL runs the DO items after a take-off when the take-off completes (it
+                    # reports item 2 reached then, never at the start): they are run as the
+                    # items before the next NAV item
+                    self._do_done_upto = seq
+                elif self._ap:                          # ArduPlane runs the next DO items now
                     k = seq + 1
                     while k < len(self._mission) and self._mission[k].command >= NAV_CMD_LIMIT \
                             and self._mission[k].command != CMD_DO_JUMP:
                         self._run_do(self._mission[k])
+                        # verify_command_callback reports a completed DO item too (it
+                        # completes at once): SITL reports item 2, not the take-off, after it
+                        self._emit(Event("reached", seq=k))
                         k += 1
                     self._do_done_upto = k - 1
                 else:
@@ -804,8 +812,11 @@ class Aircraft:
             if math.hypot(nav.b_e - nav.a_e, nav.b_n - nav.a_n) < 1.0:
                 nav.a_e, nav.a_n = s.east_m, s.north_m
             nxt = self._next_nav_pos(seq)
+            # setup_turn_angle(): the next leg's course is the bearing to the next NAV item's
+            # location, whatever the item (a loiter's centre too: AP_Mission::
+            # get_next_ground_course_cd); 90 deg when there is none
             if nxt is not None and self._mission[seq + 1:] and \
-                    self._next_nav_cmd(seq) == CMD_NAV_WAYPOINT:
+                    self._next_nav_cmd(seq) not in (CMD_NAV_DELAY, None):
                 h1 = math.atan2(nav.b_n - nav.a_n, nav.b_e - nav.a_e)
                 h2 = math.atan2(nxt[1] - nav.b_n, nxt[0] - nav.b_e)
                 nav.turn_angle_deg = abs(math.degrees(_wrap_pi(h2 - h1)))
@@ -935,8 +946,15 @@ class Aircraft:
         s = self._s
         self._sync_limits()
         self._gusts.update(NAV_DT_S)
-        self._k_tas = self._eas2tas(s.up_m)
         p = self.params
+        if p.get("SIM_PITOT_SITL", 0.0):
+            # ArduPilot SITL's simulated pitot divides by EAS2TAS twice (SIM_Aircraft::
+            # update_eas_airspeed, then SITL_State::_update_airspeed), with the 1976 standard
+            # atmosphere at the aircraft's altitude: SITL flies target * EAS2TAS^2 true airspeed.
+            # Only for comparing with SITL logs like with like; real air is the default.
+            self._k_tas = eas2tas_isa(self.home_alt_amsl_m + s.up_m) ** 2
+        else:
+            self._k_tas = self._eas2tas(s.up_m)
         if self._ap and not self._armed and self.time_s >= p.get("SIM_ORIGIN_S", 20.0):
             self._field_elev_m = self.home_alt_amsl_m  # GPS origin known while still disarmed
         eas_t = self._eas_target
@@ -983,6 +1001,9 @@ class Aircraft:
             self._climb_cmd = 0.0
             return 0.0
         self._climb_cmd = self._limits.climb_max_mps
+        if s.climb_mps < self._climb_cmd:
+            # the rotation pitches the aircraft up far faster than TECS would change its climb
+            s.climb_mps = min(self._climb_cmd, s.climb_mps + self._limits.rotate_accel_mps2 * NAV_DT_S)
         if s.up_m >= nav.alt_m:
             if self._ap:
                 self._text(f"Takeoff complete at {s.up_m:.2f}m")

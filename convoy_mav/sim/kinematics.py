@@ -65,6 +65,7 @@ class AirframeLimits:
     climb_max_mps: float = 10.0         # at full throttle (ArduPlane SITL's take-off climb)
     sink_max_mps: float = 10.0
     vert_accel_mps2: float = 3.0
+    rotate_accel_mps2: float = 20.0     # take-off rotation: SITL's climb rate 1 -> 10 m/s in 0.4 s
     accel_mps2: float = 2.0             # airspeed change limit in flight
     ground_accel_mps2: float = 7.0      # take-off roll at full throttle (SITL: 0-15 m/s in 2 s)
     turn_efficiency: float = 0.748      # k above; 1.0 = coordinated turn

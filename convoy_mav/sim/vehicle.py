@@ -333,9 +333,16 @@ class Vehicle:
         out = []
         step = self.config.physics_dt_s
         remaining = dt_s
+        ap = self.personality.name != "px4"
         while remaining > 1e-9:
             h = step if remaining > step else remaining
-            for ev in self.aircraft.step(h):
+            events = self.aircraft.step(h)
+            if ap:
+                # ArduPilot keeps one pending MISSION_ITEM_REACHED (GCS_MAVLINK::
+                # send_mission_item_reached_message): items completed together report the last
+                last = max((i for i, ev in enumerate(events) if ev.kind == "reached"), default=-1)
+                events = [ev for i, ev in enumerate(events) if ev.kind != "reached" or i == last]
+            for ev in events:
                 out.extend(self._event_messages(ev))
             remaining -= h
         return self.pack(out)
