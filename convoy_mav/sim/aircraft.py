@@ -95,6 +95,8 @@ ARDUPILOT_DEFAULTS: dict[str, float] = {
     "SIM_TURN_EFF": 0.748,        # airframe turn efficiency, calibrated on SITL logs
     "SIM_AIR_TEMP_C": 30.0,       # simulated air temperature (SITL's)
     "SIM_PITOT_SITL": 0.0,        # 1: ArduPilot SITL's pitot artifact (see _nav_tick); 0: real physics
+    "SIM_TKOFF_ROLL_DELAY_S": 0.8,   # SITL: the take-off roll begins 0.8 s after AUTO is acknowledged
+    "SIM_TKOFF_SPEED_RATIO": 1.22,   # SITL's full-throttle climb-out reaches 26.5-27.4 m/s EAS for 22
 }
 
 PX4_DEFAULTS: dict[str, float] = {
@@ -623,7 +625,8 @@ class Aircraft:
             wn = self._wind_n + self._gusts.north_mps
             advance(s, self._limits, TICK_S, bank_cmd_rad=self._bank_cmd,
                     climb_cmd_mps=self._climb_cmd, eas_cmd_mps=self._eas_cmd(),
-                    eas2tas=self._k_tas, wind_east_mps=we, wind_north_mps=wn)
+                    eas2tas=self._k_tas, wind_east_mps=we, wind_north_mps=wn,
+                    full_throttle=self._ap and self._nav.kind == "takeoff")
             self._ticks += 1
         ev, self._events = self._events, []
         return ev
@@ -995,6 +998,14 @@ class Aircraft:
         if not self._armed:
             self._climb_cmd = 0.0
             return 0.0
+        if self._ap:
+            # full throttle until the take-off completes: faster than cruise in the climb-out
+            # (TECS settles back to the cruise airspeed afterwards, speed_tau_s)
+            self._eas_cmd_cached = self.params.get("SIM_TKOFF_SPEED_RATIO", 1.0) * self._cruise_eas()
+            if nav.t_start_s < 0.0:
+                nav.t_start_s = self.time_s
+            if not s.airborne and self.time_s - nav.t_start_s < self.params.get("SIM_TKOFF_ROLL_DELAY_S", 0.0):
+                self._eas_cmd_cached = 0.0
         if not s.airborne:
             if s.eas_mps >= 0.85 * self._cruise_eas():
                 s.airborne = True                      # rotate

@@ -67,6 +67,9 @@ class AirframeLimits:
     vert_accel_mps2: float = 3.0
     rotate_accel_mps2: float = 20.0     # take-off rotation: SITL's climb rate 1 -> 10 m/s in 0.4 s
     accel_mps2: float = 2.0             # airspeed change limit in flight
+    speed_tau_s: float = 4.0            # in flight, airspeed approaches its target first-order, and
+    speed_up_mps2: float = 1.0          # speeds up at most this fast: SITL's TECS took 8-10 s for
+                                        # DO_CHANGE_SPEED steps of 4-8 m/s (sitl_tests/data/arduplane)
     ground_accel_mps2: float = 7.0      # take-off roll at full throttle (SITL: 0-15 m/s in 2 s)
     turn_efficiency: float = 0.748      # k above; 1.0 = coordinated turn
     air_temp_c: float = 30.0            # simulated air temperature (SITL-like)
@@ -125,8 +128,9 @@ class DubinsState:
 
 def advance(s: DubinsState, lim: AirframeLimits, dt_s: float, *, bank_cmd_rad: float,
             climb_cmd_mps: float, eas_cmd_mps: float, eas2tas: float,
-            wind_east_mps: float, wind_north_mps: float) -> None:
-    """One explicit integration step of ``dt_s`` seconds (the caller keeps dt fixed)."""
+            wind_east_mps: float, wind_north_mps: float, full_throttle: bool = False) -> None:
+    """One explicit integration step of ``dt_s`` seconds (the caller keeps dt fixed).
+    full_throttle: the airspeed changes at the airframe's acceleration limit, not TECS's pace."""
     # bank: first-order response, rate- and angle-limited
     max_bank = math.radians(lim.max_bank_deg)
     if bank_cmd_rad > max_bank:
@@ -145,6 +149,11 @@ def advance(s: DubinsState, lim: AirframeLimits, dt_s: float, *, bank_cmd_rad: f
     # speed: acceleration-limited approach to the target EAS
     dv = eas_cmd_mps - s.eas_mps
     step = (lim.accel_mps2 if s.airborne else lim.ground_accel_mps2) * dt_s
+    if s.airborne and not full_throttle:
+        if lim.speed_tau_s > dt_s:
+            dv *= dt_s / lim.speed_tau_s
+        if dv > lim.speed_up_mps2 * dt_s:
+            dv = lim.speed_up_mps2 * dt_s
     s.eas_mps += step if dv > step else (-step if dv < -step else dv)
     s.tas_mps = s.eas_mps * eas2tas
 

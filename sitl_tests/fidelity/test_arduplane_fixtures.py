@@ -1,0 +1,188 @@
+"""The fake ArduPlane against flights of the real one (ArduPilot SITL, sitl_tests/data/arduplane).
+
+Each recorded flight is flown again, same missions (its plan.json and .waypoints) and same start
+(`dryrun --start common`), on the fake vehicles set up like the SITL (lab.arduplane.
+SITL_LIKE_PARAMS: the SITL's airspeed artifact and plane.parm values). Both flights are then read
+with the same code and compared, event by event, against stated tolerances. Times count from the
+vehicle's acknowledgement of DO_SET_MODE AUTO (the common start), in vehicle seconds.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pymavlink import mavutil
+
+from convoy_mav.dryrun.run import DryRunOptions, run_dryrun
+from convoy_mav.dryrun.track import circle_stats
+from convoy_mav.formats.tlog import read_tlog
+from convoy_mav.lab.arduplane import SITL_LIKE_PARAMS
+from convoy_mav.lab.events import read_events
+
+DATA = Path(__file__).resolve().parents[1] / "data" / "arduplane"
+FLIGHTS = ("default-common", "single-field0", "single-field1500", "single-field2500")
+MAV_CMD_DO_SET_MODE = 176
+
+# Tolerances, seconds / metres. Event times are stamped with the vehicle clock of the telemetry
+# around them (GLOBAL_POSITION_INT at 5 Hz), so +-0.2 s is measurement alone.
+TAKEOFF_TOL_S = 0.5           # take-off complete (item 2 reached: see sim.aircraft)
+ROLL_START_TOL_S = 0.5        # take-off roll begins after the AUTO acknowledgement
+STAGING_ARRIVE_TOL_S = 0.75   # arrival at the staging loiter (the waypoint before it reached)
+STAGING_EXIT_TOL_S = 1.0      # staging loiter left (LOITER_TURNS reached); measured <= 0.8
+JOIN_TOL_S = 1.0              # join waypoint reached
+FIRST_ENTRY_TOL_S = 1.5       # first time inside the convoy disk
+# flown radius of the protection loiter; at 2,500 m the fake flies 2.1 m wider than the SITL
+# (open: the SITL's EAS2TAS there is not quite the standard atmosphere's)
+RADIUS_TOL_M = {"default-common": 1.0, "single-field0": 1.0, "single-field1500": 1.0, "single-field2500": 2.5}
+
+
+def _acks_and_reached(path: Path) -> tuple[dict[int, float], dict[int, dict[int, float]]]:
+    """{sysid: AUTO ack time}, {sysid: {seq: first MISSION_ITEM_REACHED time after it}}."""
+    t0: dict[int, float] = {}
+    reached: dict[int, dict[int, float]] = {}
+    mlog = mavutil.mavlink_connection(str(path), notimestamps=False)
+    try:
+        while (m := mlog.recv_match(type=["COMMAND_ACK", "MISSION_ITEM_REACHED"])) is not None:
+            s = m.get_srcSystem()
+            if m.get_type() == "COMMAND_ACK":
+                if m.command == MAV_CMD_DO_SET_MODE and m.result == 0:
+                    t0.setdefault(s, m._timestamp)
+            elif s in t0:
+                reached.setdefault(s, {}).setdefault(int(m.seq), m._timestamp - t0[s])
+    finally:
+        mlog.close()
+    return t0, reached
+
+
+def _flight(path: Path, plan: dict) -> dict[int, dict]:
+    """Per sysid: events after the AUTO ack, roll start, first entry and flown circle."""
+    t0, reached = _acks_and_reached(path)
+    tracks = read_tlog(path)
+    out = {}
+    for ac in plan["aircraft"]:
+        s = int(ac["sysid"])
+        tr = tracks[s]
+        t = tr.time_s - t0[s]
+        e, n = tr.enu_m(plan["convoy_lat_deg"], plan["convoy_lon_deg"])
+        gs = np.array(tr.groundspeed_mps)
+        rolling = np.nonzero((t >= 0) & (gs > 2.0))[0]
+        inside = np.nonzero((t >= 0) & (np.hypot(e, n) <= plan["sensor_radius_m"]))[0]
+        late = t >= t[-1] - 3 * float(plan["missions"]["lap_s"])      # the last three laps
+        circ = circle_stats(e[late] - ac["center_e_m"], n[late] - ac["center_n_m"])
+        out[s] = {"reached": reached.get(s, {}), "roll_s": float(t[rolling[0]]) if len(rolling) else None,
+                  "first_entry_s": float(t[inside[0]]) if len(inside) else None,
+                  "radius_m": circ.mean_radius_m, "direction": circ.direction, "end_s": float(t[-1])}
+    return out
+
+
+@pytest.fixture(scope="module", params=FLIGHTS)
+def flown(request, tmp_path_factory):
+    """(name, plan.json, real flight, fake flight) for one recorded flight."""
+    name = request.param
+    src = DATA / name
+    plan = json.loads((src / "plan.json").read_text())
+    real = _flight(src / "telemetry.tlog", plan)
+    laps = 6.0 if plan["n_aircraft"] == 1 else 4.0        # as recorded (lab.record)
+    out = tmp_path_factory.mktemp(name) / "fake"
+    # 10x: the fake steps its flight in wall-clock ticks; slower keeps event times sharp
+    rep = run_dryrun(src, out, DryRunOptions(start="common", laps=laps, speedup=10.0,
+                                                     sim_params=dict(SITL_LIKE_PARAMS)),
+                     log=lambda *a, **k: None)
+    assert all(u["status"] == "verified" for u in rep["upload"]), rep["upload"]
+    fake = _flight(out / "telemetry.tlog", plan)
+    return name, plan, real, fake
+
+
+def test_fixture_is_a_real_arduplane_flight(flown):
+    name, plan, real, _fake = flown
+    assert set(real) == {int(a["sysid"]) for a in plan["aircraft"]}
+    for s, f in real.items():
+        # a whole flight: take-off, staging, join, then at least three laps on the circle
+        assert {2, 3, 4, 5} <= set(f["reached"]), (name, s, f["reached"])
+        assert f["end_s"] - f["reached"][5] > 3 * plan["missions"]["lap_s"]
+
+
+def test_takeoff_roll_and_climb_out_match(flown):
+    name, _plan, real, fake = flown
+    for s in real:
+        assert abs(fake[s]["roll_s"] - real[s]["roll_s"]) <= ROLL_START_TOL_S, (name, s)
+        # the take-off item and the DO_CHANGE_SPEED after it are reported together, as item 2
+        assert 1 not in fake[s]["reached"] and 1 not in real[s]["reached"]
+        assert abs(fake[s]["reached"][2] - real[s]["reached"][2]) <= TAKEOFF_TOL_S, (name, s)
+
+
+def test_staging_arrival_exit_and_join_times_match(flown):
+    name, _plan, real, fake = flown
+    for s in real:
+        r, f = real[s]["reached"], fake[s]["reached"]
+        assert abs(f[3] - r[3]) <= STAGING_ARRIVE_TOL_S, (name, s, "arrive", r[3], f[3])
+        assert abs(f[4] - r[4]) <= STAGING_EXIT_TOL_S, (name, s, "exit", r[4], f[4])
+        assert abs(f[5] - r[5]) <= JOIN_TOL_S, (name, s, "join", r[5], f[5])
+
+
+def test_protection_loiter_radius_and_direction_match(flown):
+    name, plan, real, fake = flown
+    for ac in plan["aircraft"]:
+        s = int(ac["sysid"])
+        assert real[s]["direction"] == fake[s]["direction"] == ac["direction"]
+        assert abs(fake[s]["radius_m"] - real[s]["radius_m"]) <= RADIUS_TOL_M[name], \
+            (name, s, real[s]["radius_m"], fake[s]["radius_m"])
+        # and both fly wider than commanded: ArduPlane's altitude scaling plus its L1 offset
+        assert real[s]["radius_m"] > ac["commanded_radius_m"] + 3.0
+
+
+def test_first_entry_into_the_convoy_disk_matches(flown):
+    name, _plan, real, fake = flown
+    for s in real:
+        assert abs(fake[s]["first_entry_s"] - real[s]["first_entry_s"]) <= FIRST_ENTRY_TOL_S, \
+            (name, s, real[s]["first_entry_s"], fake[s]["first_entry_s"])
+
+
+def _airspeed_steps(times_s, speeds_mps, commands):
+    """Per DO_CHANGE_SPEED: (seconds to come within 0.5 m/s of it, airspeed 3 s and 6 s after)."""
+    out = []
+    for t_cmd, target in commands:
+        k = times_s >= t_cmd
+        tt, vv = times_s[k] - t_cmd, speeds_mps[k]
+        near = np.nonzero(np.abs(vv - target) <= 0.5)[0]
+        out.append((float(tt[near[0]]) if len(near) else math.inf,
+                    float(np.interp(3.0, tt, vv)), float(np.interp(6.0, tt, vv))))
+    return out
+
+
+def test_do_change_speed_response_matches():
+    """Airspeed steps 22 -> 18 -> 26 -> 22 m/s on the circle (speed-steps/), real vs the fake
+    aircraft flying the same steps at the same height and field."""
+    from convoy_mav.sim.aircraft import Aircraft
+
+    src = DATA / "speed-steps"
+    cmds = json.loads((src / "commands.json").read_text())
+    ev = read_events(src / "telemetry.tlog")[cmds["sysid"]]
+    t = np.array([a for a, _ in ev.airspeed]) - ev.boot_offset_s        # vehicle boot time
+    v = np.array([b for _, b in ev.airspeed])
+    steps = [(c["t_boot_s"], c["airspeed_mps"]) for c in cmds["do_change_speed"]]
+    real = _airspeed_steps(t, v, steps)
+
+    ac = Aircraft(personality="ardupilot", home_lat_deg=-35.363262, home_lon_deg=149.165237, home_alt_amsl_m=0.0,
+                  airspeed_mps=22.0, start_airborne=True, start_alt_m=100.0,
+                  params={k: v for k, v in SITL_LIKE_PARAMS.items()})
+    ac.step(30.0)                           # settled in its loiter at the cruise airspeed
+    ft, fv, t_now = [], [], 0.0
+    fake_steps = []
+    for i, (_t, target) in enumerate(steps):
+        fake_steps.append((t_now, target))
+        ac.change_speed(0, target)
+        for _ in range(600):                # 60 s at 10 Hz, as the SITL had between commands
+            ac.step(0.1)
+            t_now += 0.1
+            ft.append(t_now)
+            fv.append(ac.airspeed_mps)
+    fake = _airspeed_steps(np.array(ft), np.array(fv), fake_steps)
+    for (rt, r3, r6), (ft_, f3, f6), (_t, target) in zip(real, fake, steps):
+        assert rt < 15.0                    # the real aircraft gets there, in 8-11 s
+        assert abs(ft_ - rt) <= 3.0, (target, rt, ft_)
+        assert abs(f3 - r3) <= 1.2 and abs(f6 - r6) <= 1.2, (target, (r3, r6), (f3, f6))
