@@ -58,7 +58,9 @@ def _item_times(ap, f, where: dict) -> list[dict]:
     spans = {"home": (None, None), "takeoff": (0.0, t_to),
              "speed": (0.0, 0.0) if ap.autopilot == "ardupilot" else (t_to, t_to),
              "staging_arrive": (t_to, f.t_arrive_s), "staging": (f.t_arrive_s, f.t_exit_s),
-             "join": (f.t_exit_s, f.t_join_s), "circle": (f.t_join_s, None)}
+             "join": (f.t_exit_s, f.t_join_s), "circle": (f.t_join_s, None),
+             # PX4's landing sequence after the unlimited loiter: never current
+             "land_approach": (None, None), "land": (None, None)}
     for key, seq in sorted(where.items(), key=lambda kv: kv[1]):
         s, e = spans[key]
         rows.append({"seq": seq, "role": key, "start_s": None if s is None else round(s, 3),

@@ -39,13 +39,13 @@ from dataclasses import dataclass, replace
 from convoy_mav.link.connection import Link
 from convoy_mav.link.errors import CommandError, MissionAckError, MissionTimeoutError
 from convoy_mav.missions.items import MISSION_TYPE_MISSION, MissionItem
+from convoy_mav.missions.storage import FRAME_ANY, known_differences, rules_for, stored_view
 
 ACCEPTED = 0
 SEND_AHEAD_MAX = 4               # upload: items sent unasked beyond the last request, at most
 INVALID_SEQUENCE = 13
 DENIED = 14
 OPERATION_CANCELLED = 15
-MAV_CMD_NAV_LAST = 95            # commands above this are DO_ / CONDITION_ (no position)
 MAV_RESULT_ACCEPTED = 0
 MAV_RESULT_IN_PROGRESS = 5
 
@@ -381,62 +381,33 @@ class MissionClient:
         return self.link.latest(self.sysid, mtype)
 
 
-def _u16(v: float) -> float:
-    return 0.0 if math.isnan(v) else float(min(65535, int(abs(v))))
-
-
 def ardupilot_view(it: MissionItem) -> MissionItem:
-    """`it` as ArduPlane hands it back from its 15-byte command storage (AP_Mission.cpp,
-    mavlink_int_to_mission_cmd / mission_cmd_to_mavlink_int): parameters it has no room for read
-    back as 0, integers and bytes truncated, LOITER radii in whole metres (10 m steps above
-    255 m), DO_/CONDITION_ items without a frame. Used to verify uploads, not to build them."""
-    c, p1, p2, p3, p4 = it.command, it.param1, it.param2, it.param3, it.param4
-    sign = -1.0 if p3 < 0 else 1.0
-    if c == 16:          # Plane: p2 acceptance and p3 pass-by radius, one byte each
-        p1, p2, p3, p4 = 0.0, min(255.0, _u16(p2)), min(255.0, _u16(p3)), 0.0
-    elif c == 17:
-        p1, p2, p3, p4 = 0.0, 0.0, sign * _u16(p3), 0.0
-    elif c == 18:
-        r = abs(p3)
-        r = float(int(r)) if r <= 255 else float(min(255, int(r * 0.1)) * 10)
-        p1, p2, p3, p4 = min(255.0, _u16(p1)), 0.0, sign * r, 1.0 if p4 > 0 else 0.0
-    elif c == 19:        # "no room for radius": only the direction survives
-        p1, p2, p3, p4 = _u16(p1), 0.0, sign, 1.0 if p4 > 0 else 0.0
-    elif c == 31:
-        p1, p2, p3, p4 = 0.0, (-1.0 if p2 < 0 else 1.0) * _u16(p2), 0.0, 1.0 if p4 > 0 else 0.0
-    elif c in (20, 189, 191):
-        p1 = p2 = p3 = p4 = 0.0
-    elif c == 21:
-        p1, p2, p3, p4 = _u16(p1), 0.0, 0.0, -1.0 if p4 < 0 else 1.0
-    elif c == 22:
-        p1, p2, p3, p4 = _u16(p1), 0.0, 0.0, 0.0
-    frame = it.frame if c <= MAV_CMD_NAV_LAST else FRAME_ANY
-    return replace(it, param1=p1, param2=p2, param3=p3, param4=p4, frame=frame)
-
-
-FRAME_ANY = -1
+    """`it` as ArduPlane hands it back (convoy_mav.missions.storage.ARDUPILOT)."""
+    return stored_view("ardupilot", it)
 
 
 def same_mission(sent: list[MissionItem], got: list[MissionItem], autopilot: str) -> str | None:
     """None if `got` (downloaded) holds `sent`, else a one-line reason naming the first item
-    that differs. ArduPilot: item 0 is its own home, so only its presence is compared, and
-    items are compared as ArduPilot stores them (`ardupilot_view`)."""
+    that differs. Each sent item is put through its autopilot's storage rules
+    (convoy_mav.missions.storage) and compared with what came back: a field the autopilot is
+    known to drop, round or rewrite is compared as it stores it, anything else must match.
+    ArduPilot's home slot (seq 0) reads back as its own home: only its presence is compared."""
     if len(sent) != len(got):
         return f"vehicle holds {len(got)} items, expected {len(sent)}"
+    rules = rules_for(autopilot)
     for a, b in zip(sent, got):
-        if autopilot == "ardupilot" and a.seq == 0:
+        if rules.home_seq is not None and a.seq == rules.home_seq:
             continue
-        if autopilot == "ardupilot":
-            a2, b2 = ardupilot_view(a), ardupilot_view(b)
-            if a2.frame == FRAME_ANY:
-                a2, b2 = replace(a2, frame=0), replace(b2, frame=0)
-        else:
-            a2, b2 = a, b
+        a2, b2 = stored_view(autopilot, a), b
+        if a2.frame == FRAME_ANY:
+            a2, b2 = replace(a2, frame=0), replace(b2, frame=0)
         if not a2.same_as(b2, param_tol=1e-3, z_tol_m=0.011):
+            changed = known_differences(autopilot, a.command)
+            rule = f" ({autopilot} storage rules applied: {', '.join(changed)})" if changed else ""
             return (f"item {a.seq} differs: sent cmd {a.command} frame {a.frame} "
                     f"p=({_f(a.param1)},{_f(a.param2)},{_f(a.param3)},{_f(a.param4)}) x={a.x} y={a.y} z={a.z:g}; "
                     f"got cmd {b.command} frame {b.frame} p=({_f(b.param1)},{_f(b.param2)},{_f(b.param3)},"
-                    f"{_f(b.param4)}) x={b.x} y={b.y} z={b.z:g}")
+                    f"{_f(b.param4)}) x={b.x} y={b.y} z={b.z:g}{rule}")
     return None
 
 

@@ -308,7 +308,9 @@ def validate(items: list[MissionItem], *, dialect, name: str, opts: tl.Options) 
             raise MissionError(f"{where}: seq {it.seq} at position {k}; expected {k}")
         dialect.check_item(it, where)
         if dialect.has_position(it.command) and not (dialect.HOME_SEQ == 0 and it.seq == 0):
-            lo = 0.0 if it.command == dialect.NAV_TAKEOFF else opts.min_alt_m
+            # take-off and landing items start or end on the ground: only the upper limit holds
+            ground = it.command == dialect.NAV_TAKEOFF or it.command == getattr(dialect, "NAV_LAND", None)
+            lo = 0.0 if ground else opts.min_alt_m
             if not (lo <= it.z <= opts.max_alt_m) or (it.command == dialect.NAV_TAKEOFF and it.z <= 0):
                 raise MissionError(f"{where}: altitude {it.z:.1f} m is outside the limits "
                                    f"[{opts.min_alt_m:g}, {opts.max_alt_m:g}] m relative to home")

@@ -13,6 +13,16 @@ feasibility checks; see ../shared/reference/mavlink-facts.md):
 - DO_* items only in frame 2 (MAV_FRAME_MISSION); no terrain frame, no local frames.
 - NAV_DELAY is never used (its time-of-day form waits a day when late).
 - DO_CHANGE_SPEED p2 > 0 becomes the cruise speed; p1 = 0 (airspeed), p3 = -1.
+- NAV_TAKEOFF keeps no minimum pitch for fixed wing (parse_mavlink_mission_item stores only the
+  yaw): p1 is sent as 0, which is what PX4 reads back (missions/storage.py).
+- Feasibility (navigator/MissionFeasibility/FeasibilityChecker.cpp): fixed-wing airframes set
+  MIS_TKO_LAND_REQ = 2 (ROMFS rc.fw_defaults), so a mission without a valid landing is rejected
+  ("Mission rejected: Landing waypoint/pattern required") and MISSION_START is denied. Every
+  mission therefore ends in a landing sequence the unlimited loiter never reaches: an approach
+  NAV_WAYPOINT then NAV_LAND at the launch point, on the take-off heading. A landing is valid
+  when NAV_LAND follows a WAYPOINT (or LOITER_TO_ALT) above it with a glide slope no steeper
+  than FW_LND_ANG + 0.1 deg (default 5 deg); the approach is planned at LAND_GLIDE_DEG.
+  With the take-off this satisfies MIS_TKO_LAND_REQ 0, 2, 3, 4 and 5; 1 needs only the take-off.
 """
 
 from __future__ import annotations
@@ -32,6 +42,11 @@ COMMANDS = {C.NAV_WAYPOINT, C.NAV_LOITER_UNLIM, C.NAV_LOITER_TIME, C.NAV_TAKEOFF
             C.DO_CHANGE_SPEED, 20, 21, 177, 183}
 NAN = float("nan")
 command_name = C.command_name
+NAV_LAND = C.NAV_LAND
+
+LAND_ANGLE_MAX_DEG = 5.0        # FW_LND_ANG default (fw_mode_manager_params.c)
+LAND_GLIDE_DEG = 4.0            # the approach's glide slope: a degree inside the limit
+LAND_APPROACH_ALT_M = 30.0      # approach waypoint altitude above home, metres
 
 
 def has_position(command: int) -> bool:
@@ -61,6 +76,16 @@ def check_item(it: MissionItem, where: str) -> None:
         raise MissionError(f"{where}: a frame-2 item must not carry a position (x={it.x}, y={it.y})")
 
 
+def landing_points(f) -> tuple[tuple[float, float], tuple[float, float]]:
+    """(approach, touchdown) in ENU metres: touchdown at the launch point, the approach
+    LAND_APPROACH_ALT_M / tan(LAND_GLIDE_DEG) behind it so the landing runs along the take-off
+    heading (into the wind the aircraft were launched into)."""
+    hdg = math.radians(f.takeoff_heading_deg)
+    d = LAND_APPROACH_ALT_M / math.tan(math.radians(LAND_GLIDE_DEG))
+    le, ln = f.launch
+    return (le - d * math.sin(hdg), ln - d * math.cos(hdg)), (le, ln)
+
+
 def build(plan, ap, f, opts, *, timing: str = "mission") -> tuple[list[MissionItem], dict]:
     """Items for one aircraft and the seq of each timeline event ({"join": seq, ...})."""
     sign = 1.0 if ap.direction == "cw" else -1.0           # p3: + clockwise
@@ -74,7 +99,8 @@ def build(plan, ap, f, opts, *, timing: str = "mission") -> tuple[list[MissionIt
 
     if opts.takeoff:
         x, y = C.enu_to_e7(plan, *f.takeoff_point)
-        where["takeoff"] = add(command=C.NAV_TAKEOFF, frame=rel, param1=C.q(opts.takeoff_pitch_deg),
+        # p1 0: PX4 fixed-wing has no minimum take-off pitch in a mission item (not stored)
+        where["takeoff"] = add(command=C.NAV_TAKEOFF, frame=rel, param1=0.0,
                                param4=NAN, x=x, y=y, z=C.q(opts.takeoff_alt_m))
     where["speed"] = add(command=C.DO_CHANGE_SPEED, frame=FRAME_MISSION, param1=0.0,
                          param2=C.q(ap.airspeed_mps), param3=-1.0)
@@ -94,6 +120,13 @@ def build(plan, ap, f, opts, *, timing: str = "mission") -> tuple[list[MissionIt
     x, y = C.enu_to_e7(plan, *f.circle_center)
     where["circle"] = add(command=C.NAV_LOITER_UNLIM, frame=rel, param3=sign * f.circle_cmd_radius_m,
                           param4=NAN, x=x, y=y, z=C.q(f.circle_alt_m))
+    # the landing PX4's feasibility check demands; never reached (the loiter above is unlimited)
+    (ae, an), (le, ln) = landing_points(f)
+    x, y = C.enu_to_e7(plan, ae, an)
+    where["land_approach"] = add(command=C.NAV_WAYPOINT, frame=rel, param4=NAN, x=x, y=y,
+                                 z=C.q(LAND_APPROACH_ALT_M))
+    x, y = C.enu_to_e7(plan, le, ln)
+    where["land"] = add(command=C.NAV_LAND, frame=rel, param4=NAN, x=x, y=y, z=0.0)
     if not items[0].current:
         raise MissionError(f"{ap.name}: first item must be current")
     return items, where

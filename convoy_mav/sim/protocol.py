@@ -24,11 +24,13 @@ a stateful download too, answers MAV_MISSION_ERROR when busy and goes idle after
 from __future__ import annotations
 
 import math
+import struct
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from convoy_mav.missions.storage import stored_params
 from convoy_mav.sim.personality import Personality
 
 MISSION, FENCE, RALLY, ALL = (mavlink.MAV_MISSION_TYPE_MISSION, mavlink.MAV_MISSION_TYPE_FENCE,
@@ -128,6 +130,20 @@ def ardupilot_stored(item: WireItem) -> WireItem:
     return replace(item, frame=0, param1=p1, param2=p2, param3=p3, param4=p4)
 
 
+def px4_stored(item: WireItem) -> WireItem:
+    """What PX4 hands back for `item` (mavlink_mission.cpp: parse_ then format_mavlink_mission_item,
+    the table in convoy_mav.missions.storage.PX4): params through its mission_item_s fields,
+    float32 parameters and altitude, a relative-altitude item in frame 6 (sent as ITEM_INT)."""
+    p = stored_params("px4", item.command, (item.param1, item.param2, item.param3, item.param4))
+    p = tuple(_f32(v) for v in p)
+    frame = {3: 6, 0: 5}.get(item.frame, item.frame)
+    return replace(item, frame=frame, param1=p[0], param2=p[1], param3=p[2], param4=p[3], z=_f32(item.z))
+
+
+def _f32(v: float) -> float:
+    return struct.unpack("<f", struct.pack("<f", v))[0]
+
+
 def item_message(item: WireItem, target: tuple[int, int], *, legacy: bool = False,
                  current: int = 0):
     """MISSION_ITEM_INT (or legacy float MISSION_ITEM) carrying `item` to `target` (sysid, compid)."""
@@ -209,7 +225,11 @@ class MissionServer:
         if self.p.home_slot and mission_type == MISSION and seq == 0:
             return replace(self.home(), seq=0, mission_type=MISSION)
         item = self.store[mission_type][seq]
-        return ardupilot_stored(item) if self.p.name == "ardupilot" and mission_type == MISSION else item
+        if mission_type != MISSION:
+            return item
+        if self.p.name == "ardupilot":
+            return ardupilot_stored(item)
+        return px4_stored(item)
 
     def mission_items(self) -> list[WireItem]:
         """The mission as it reads back (ArduPilot: item 0 is the current home)."""
