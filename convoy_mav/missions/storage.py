@@ -89,7 +89,10 @@ ARDUPILOT = StorageRules(
     do_frame_kept=False,
 )
 
-RULES = {"px4": PX4, "ardupilot": ARDUPILOT}
+# a vehicle that keeps items exactly as sent (MAVSDK's mission_raw_server, MAV_AUTOPILOT_GENERIC)
+GENERIC = StorageRules(name="generic", params={}, home_seq=None, frames={}, do_frame_kept=True)
+
+RULES = {"px4": PX4, "ardupilot": ARDUPILOT, "generic": GENERIC}
 
 
 def _u16(v: float) -> float:

@@ -109,7 +109,10 @@ PX4_DEFAULTS: dict[str, float] = {
     "FW_T_CLMB_MAX": 5.0,
     "FW_T_SINK_MAX": 5.0,
     "RTL_RETURN_ALT": 60.0,
-    "SIM_TURN_EFF": 0.748,
+    # calibrated on PX4's SIH fixed-wing (sitl_tests/data/px4): LOITER_UNLIM +-150 m at 60 m was
+    # flown at 150.19 / 150.32 m; NPFG holds the circle much tighter than ArduPlane's L1 on
+    # SITL's plane (0.748), so the fake's L1 law gets a near-ideal turn efficiency
+    "SIM_TURN_EFF": 0.94,
     "SIM_AIR_TEMP_C": 30.0,
 }
 

@@ -201,7 +201,9 @@ PX4 = Personality(
     cancel_ack_on_timeout=False,
     float_frames_on_download=False,
     max_items_default=2000,            # dataman DM_KEY_WAYPOINTS_OFFBOARD_x capacity
-    default_params={},
+    # the feasibility check's parameters (convoy_mav/sim/feasibility.py) at fixed-wing defaults:
+    # ROMFS rc.fw_defaults sets MIS_TKO_LAND_REQ 2; FW_LND_ANG 5 deg (fw_mode_manager_params.c)
+    default_params={"MIS_TKO_LAND_REQ": 2.0, "FW_LND_ANG": 5.0},
 )
 
 PERSONALITIES = {"ardupilot": ARDUPILOT, "px4": PX4}

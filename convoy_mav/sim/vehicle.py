@@ -29,6 +29,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from convoy_mav.errors import ConvoyMavError
 from convoy_mav.fileio import atomic_write_text
+from convoy_mav.sim import feasibility
 from convoy_mav.sim.personality import Personality, personality as get_personality
 from convoy_mav.sim.protocol import MISSION, MISSION_TYPES, MissionServer, WireItem, statustext
 
@@ -60,6 +61,21 @@ _CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mavlink.MAV_PROTO
                  | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY
                  | mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
                  | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT)
+
+
+def _chunked_statustext(severity: int, text: str) -> list:
+    """STATUSTEXT as PX4 sends a long text (streams/STATUSTEXT.hpp): 50-byte chunks sharing one
+    id, chunk_seq counting up; a chunk shorter than 50 bytes ends the text."""
+    global _STATUSTEXT_ID
+    _STATUSTEXT_ID = (_STATUSTEXT_ID + 1) & 0xFFFF or 1
+    raw = text.encode()
+    chunks = [raw[i:i + 50] for i in range(0, len(raw), 50)] or [b""]
+    if len(chunks[-1]) == 50:
+        chunks.append(b"")
+    return [mavlink.MAVLink_statustext_message(severity, c, _STATUSTEXT_ID, k) for k, c in enumerate(chunks)]
+
+
+_STATUSTEXT_ID = 0
 
 
 class SimError(ConvoyMavError):
@@ -193,6 +209,8 @@ class Vehicle:
         self.params: dict[str, float] = self.aircraft.params
         for name, value in self.personality.default_params.items():
             self.params.setdefault(name, value)
+        self._texts: list = []                    # STATUSTEXTs sent on the next poll
+        self.mission_rejection: str | None = None  # PX4: why its feasibility check refused the mission
         capacity = cfg.capacity or int(params.get("MIS_TOTAL", self.personality.max_items_default))
         self.protocol = MissionServer(self.personality, capacity=capacity, home=self.home_item,
                                       on_change=self._mission_changed,
@@ -209,7 +227,12 @@ class Vehicle:
         self._next_due = {name: now_s for name in self._intervals}
         self._reached_repeats: list[int] = []      # PX4 repeats MISSION_ITEM_REACHED
         self._boot_messages = [statustext(6, "ArduPlane V4.6.0 (fake convoy-mav)" if self.personality.name == "ardupilot"
-                                          else "PX4 v1.15.0 (fake convoy-mav)")]
+                                          else "PX4 v1.15.0 (fake convoy-mav)")] + self._texts
+        self._texts = []
+
+    def _next_event_seq(self) -> int:
+        self._event_seq = getattr(self, "_event_seq", -1) + 1
+        return self._event_seq
 
     def _current_for_download(self) -> int:
         seq = self.aircraft.current_seq
@@ -253,6 +276,18 @@ class Vehicle:
 
     def _push_mission(self) -> None:
         items = self.protocol.mission_items()
+        if self.personality.name == "px4":
+            # PX4's navigator checks every new mission (FeasibilityChecker); a rejected one stays
+            # stored but MISSION_START is denied
+            self.mission_rejection = feasibility.check(
+                items, self.params, home_alt_amsl_m=self.config.home_alt_amsl_m,
+                landed=not self.aircraft.armed) if items else None
+            if self.mission_rejection:
+                # an EVENT only: navigator's FeasibilityChecker has no STATUSTEXT publisher
+                t_ms = self.time_boot_ms() if hasattr(self, "boot_sim_s") else 0
+                evs = feasibility.rejection_events(self.mission_rejection, t_ms, self._next_event_seq())
+                self._event_seq += len(evs) - 1
+                self._texts.extend(evs)
         self.aircraft.set_mission([self._SimItem(seq=i.seq, frame=i.frame, command=i.command,
                                                  param1=i.param1, param2=i.param2, param3=i.param3,
                                                  param4=i.param4, x=i.x, y=i.y, z=i.z,
@@ -308,8 +343,9 @@ class Vehicle:
         self._check_reboot(now_s)
         if not self.online:
             return []
-        out = list(self._boot_messages)
+        out = list(self._boot_messages) + self._texts
         self._boot_messages = []
+        self._texts = []
         out.extend(self.protocol.tick(now_s))
         for name, interval in self._intervals.items():
             if interval <= 0:
@@ -369,7 +405,8 @@ class Vehicle:
         n = self.protocol.count(MISSION)
         total = n - 1 if self.personality.home_slot and n else n
         a = self.aircraft
-        if total <= 0:
+        if total <= 0 or self.mission_rejection:
+            # PX4 update_mission_state: no mission, or one its feasibility check refused
             state = mavlink.MISSION_STATE_NO_MISSION
         elif a.mode == "AUTO" and a.armed:
             state = mavlink.MISSION_STATE_ACTIVE
@@ -377,8 +414,11 @@ class Vehicle:
             state = mavlink.MISSION_STATE_COMPLETE
         else:
             state = mavlink.MISSION_STATE_NOT_STARTED
-        return mavlink.MAVLink_mission_current_message(max(0, a.current_seq), max(0, total), state,
-                                                       1 if a.mode == "AUTO" else 0)
+        if self.personality.name == "px4":       # MISSION_MODE_ACTIVE 1 / SUSPENDED 2 (update_mission_state)
+            mode = 1 if a.mode == "AUTO" else 2
+        else:
+            mode = 1 if a.mode == "AUTO" else 0
+        return mavlink.MAVLink_mission_current_message(max(0, a.current_seq), max(0, total), state, mode)
 
     def _home_position(self):
         c = self.config
@@ -543,6 +583,11 @@ class Vehicle:
             ok = a.set_mode("RTL")
             return [self._ack(command, R.MAV_RESULT_ACCEPTED if ok else R.MAV_RESULT_FAILED, src)]
         if command == R.MAV_CMD_MISSION_START:
+            if self.personality.name == "px4" and (self.mission_rejection or not self.protocol.count(MISSION)):
+                # Commander.cpp: no valid mission (auto_mission_missing) -> DENIED
+                ev = feasibility.event_for("Mission start denied", self.time_boot_ms(), self._next_event_seq())
+                return [*_chunked_statustext(2, "Mission start denied! No valid mission\t"), ev,
+                        self._ack(command, R.MAV_RESULT_DENIED, src)]
             if self.protocol.count(MISSION) <= (1 if self.personality.home_slot else 0):
                 return [self._ack(command, R.MAV_RESULT_FAILED, src), statustext(3, "Mission: no items")]
             first = int(p[0])

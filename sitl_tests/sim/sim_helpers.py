@@ -147,3 +147,12 @@ def loiter_mission(autopilot: str, lat_deg: float, lon_deg: float, *, radius_m: 
         items.append(dict(command=22, frame=6, param1=10.0, x=0, y=0, z=alt_m))
     items.append(dict(command=17, frame=6, param3=radius_m, x=x, y=y, z=alt_m))
     return items
+
+
+def px4_landing(lat_deg: float, lon_deg: float) -> list[dict]:
+    """The landing PX4 fixed-wing demands (MIS_TKO_LAND_REQ = 2): an approach 430 m south at
+    30 m, then NAV_LAND at (lat, lon) (glide 4 deg, under FW_LND_ANG 5 deg); after an unlimited
+    loiter it is never reached."""
+    x, y = int(round(lat_deg * 1e7)), int(round(lon_deg * 1e7))
+    return [dict(command=16, frame=6, x=x - int(round(430.0 / 111_195.0 * 1e7)), y=y, z=30.0),
+            dict(command=21, frame=6, x=x, y=y, z=0.0)]

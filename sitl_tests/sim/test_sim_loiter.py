@@ -35,6 +35,11 @@ def _mission(autopilot: str, radius_p3: float) -> tuple[list[dict], tuple[float,
     items.append(dict(command=22, frame=6, param1=10.0, z=60.0,
                       x=cx if autopilot == "px4" else 0, y=cy if autopilot == "px4" else 0))
     items.append(dict(command=17, frame=6, param3=radius_p3, x=cx, y=cy, z=100.0))
+    if autopilot == "px4":
+        # PX4's feasibility check (fixed-wing MIS_TKO_LAND_REQ = 2) wants a landing, never reached
+        alat, alon, _ = geo.enu2geodetic(0.0, -430.0, 0.0, lat0, lon0, alt0)
+        items.append(dict(command=16, frame=6, x=int(round(alat * 1e7)), y=int(round(alon * 1e7)), z=30.0))
+        items.append(dict(command=21, frame=6, x=int(round(lat0 * 1e7)), y=int(round(lon0 * 1e7)), z=0.0))
     return items, (float(clat), float(clon))
 
 

@@ -10,7 +10,7 @@ import time
 
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
-from sim_helpers import CMAC, Gcs, loiter_mission
+from sim_helpers import CMAC, Gcs, loiter_mission, px4_landing
 
 from convoy_mav.sim.fleet import Fleet
 
@@ -290,6 +290,8 @@ def test_mission_progress_reported_with_item_reached_and_mission_current(autopil
                    y=y if autopilot == "px4" else 0, z=40.0),
               dict(command=16, frame=6, x=x + 40000, y=y, z=60.0),        # ~445 m north
               dict(command=17, frame=6, param3=120.0, x=x + 40000, y=y + 30000, z=60.0)]
+    if autopilot == "px4":
+        items += px4_landing(lat, lon)
     with Fleet(count=1, autopilot=autopilot, speedup=25.0) as fleet, Gcs(fleet.endpoints[0]) as gcs:
         assert gcs.wait_heartbeat(sysid=1) is not None
         assert gcs.upload(1, items).type == 0
@@ -305,7 +307,8 @@ def test_mission_progress_reported_with_item_reached_and_mission_current(autopil
         assert reached[:1] == [first] and first + 1 in reached, reached   # take-off, then the waypoint
         assert {first, first + 1, first + 2} <= set(current)
         total = gcs.recv("MISSION_CURRENT", sysid=1).total
-        assert total == 3                              # ArduPilot's total excludes its home slot
+        # ArduPilot's total excludes its home slot; PX4's counts the landing after the loiter
+        assert total == (3 if autopilot == "ardupilot" else 5)
 
 
 
