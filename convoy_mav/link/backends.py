@@ -67,6 +67,10 @@ class PymavlinkVehicle:
     def upload(self, items: list[MissionItem], progress: Progress | None = None) -> UploadResult:
         return self.client.upload(items, progress)
 
+    def mission_check(self, count: int, since_s: float) -> str | None:
+        """PX4: the vehicle's verdict on the mission it now holds (MissionClient.mission_check)."""
+        return self.client.mission_check(count, since_s)
+
     def download(self, progress: Progress | None = None) -> list[MissionItem]:
         return self.client.download(progress)
 

@@ -16,6 +16,7 @@ import queue
 import re
 import threading
 import time
+from collections import deque
 from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -27,10 +28,12 @@ if mavutil.mavlink.WIRE_PROTOCOL_VERSION != "2.0":   # imported earlier without 
     os.environ["MAVLINK20"] = "1"
     mavutil.set_dialect(mavutil.current_dialect)
 
+from convoy_mav.link import px4_events  # noqa: E402
 from convoy_mav.link.errors import SigningError, VehicleNotFoundError  # noqa: E402
 from convoy_mav.errors import LinkError  # noqa: E402
 
 GCS_SYSID = 255
+WORDS_KEPT = 50             # STATUSTEXT / EVENT texts remembered per vehicle
 GCS_COMPID = 190                      # MAV_COMP_ID_MISSIONPLANNER, what GCSs use
 MAV_TYPE_GCS = 6
 MAV_AUTOPILOT_INVALID = 8
@@ -169,6 +172,9 @@ class Link:
         self._inbox_lock = threading.Lock()
         self._inboxes: list[Inbox] = []
         self._latest: dict[tuple[int, str], tuple[object, float]] = {}
+        # the vehicles' own words (STATUSTEXT, PX4 EVENT): sysid -> [(monotonic s, severity, text)]
+        self._words: dict[int, deque] = {}
+        self._text_parts: dict[int, tuple[int, list[str], int]] = {}   # sysid -> (id, chunks, severity)
         self._vehicles: dict[int, VehicleInfo] = {}
         self._heard = threading.Condition()
         self.bad_signatures = 0
@@ -232,8 +238,60 @@ class Link:
             if msg is not None:
                 self._dispatch(msg)
 
+    def _say(self, sysid: int, severity: int, text: str) -> None:
+        text = text.replace("\t", " ").strip()
+        if text:
+            self._words.setdefault(sysid, deque(maxlen=WORDS_KEPT)).append((time.monotonic(), severity, text))
+
+    def _statustext(self, msg) -> None:
+        """Join PX4's chunked STATUSTEXTs (same id, chunk_seq counting up, the last chunk shorter
+        than 50 bytes); id 0 is a text of its own."""
+        src = msg.get_srcSystem()
+        text = msg.text if isinstance(msg.text, str) else msg.text.decode(errors="replace")
+        tid, seq = getattr(msg, "id", 0) or 0, getattr(msg, "chunk_seq", 0) or 0
+        pending = self._text_parts.pop(src, None)
+        if pending is not None and (tid != pending[0] or seq == 0):
+            self._say(src, pending[2], "".join(pending[1]))      # an unfinished one: say what came
+            pending = None
+        if tid == 0:
+            self._say(src, msg.severity, text)
+            return
+        parts = (pending[1] if pending else []) + [text]
+        if len(msg.text.rstrip("\x00") if isinstance(msg.text, str) else msg.text) < 50:
+            self._say(src, msg.severity, "".join(parts))
+        else:
+            self._text_parts[src] = (tid, parts, msg.severity)
+
+    def words(self, sysid: int, since_s: float | None = None, max_severity: int = 4) -> list[str]:
+        """What vehicle `sysid` said (STATUSTEXT, PX4 EVENT) at severity max_severity or worse
+        (0 emergency .. 4 warning .. 7 debug), oldest first; since_s: monotonic time."""
+        pending = self._text_parts.get(sysid)
+        out = [t for (at, sev, t) in list(self._words.get(sysid, ()))
+               if sev <= max_severity and (since_s is None or at >= since_s)]
+        if pending is not None and pending[2] <= max_severity:
+            out.append("".join(pending[1]).strip())
+        # PX4 says many things twice (STATUSTEXT and EVENT): each text once, in first-said order
+        return list(dict.fromkeys(out))
+
     def _dispatch(self, msg) -> None:
         mtype = msg.get_type()
+        if mtype == "UNKNOWN_410":          # PX4 EVENT (pymavlink 2.4 has no definition)
+            buf = bytes(getattr(msg, "data", b"") or b"")
+            if len(buf) > 10 and buf[0] == 0xFD:
+                ev = px4_events.decode(buf[10:10 + buf[1]])
+                if ev is not None:
+                    self._say(buf[5], ev[0], ev[1])
+            if self.on_message is not None:
+                try:
+                    self.on_message(msg)
+                except Exception:
+                    pass
+            return
+        if mtype == "STATUSTEXT":
+            try:
+                self._statustext(msg)
+            except Exception:       # a malformed text must not stop the reader thread
+                pass
         if mtype == "BAD_DATA":
             if "signature" in str(getattr(msg, "reason", "")).lower():
                 self.bad_signatures += 1

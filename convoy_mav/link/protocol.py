@@ -47,6 +47,11 @@ INVALID_SEQUENCE = 13
 DENIED = 14
 OPERATION_CANCELLED = 15
 MAV_RESULT_ACCEPTED = 0
+MISSION_STATE_NO_MISSION = 1
+MISSION_CHECK_S = 4.0            # PX4: how long to wait for the mission check's verdict
+MISSION_CHECK_SETTLE_S = 1.0     # ... ignoring MISSION_CURRENT from this soon after the upload
+WORDS_LOOKBACK_S = 2.0           # a refusal's STATUSTEXT may come just before its COMMAND_ACK
+WORDS_SETTLE_S = 0.2             # ... or just after it
 MAV_RESULT_IN_PROGRESS = 5
 
 Progress = Callable[[int, int], None]     # (items done, items total)
@@ -349,6 +354,7 @@ class MissionClient:
         p = list(params) + [0.0] * (7 - len(params))
         name = name or f"MAV_CMD {command}"
         retries = self.t.retries if retries is None else retries
+        asked_at = time.monotonic()
         with self.link.subscribe(self.sysid, self.compid, ("COMMAND_ACK",)) as inbox:
             for confirmation in range(retries + 1):
                 self.link.send(lambda mav, c=confirmation: mav.command_long_send(
@@ -364,9 +370,43 @@ class MissionClient:
                         deadline = time.monotonic() + self.t.command_timeout_s
                         continue
                     if msg.result != MAV_RESULT_ACCEPTED:
-                        raise CommandError(self.sysid, name, msg.result)
+                        raise CommandError(self.sysid, name, msg.result, self.vehicle_words(asked_at))
                     return msg.result
         raise CommandError(self.sysid, name, None, f"{retries + 1} tries of {self.t.command_timeout_s:g} s")
+
+    def vehicle_words(self, since_s: float, lookback_s: float = WORDS_LOOKBACK_S,
+                      settle_s: float = WORDS_SETTLE_S) -> str:
+        """What the vehicle said (STATUSTEXT / PX4 EVENT, warning or worse) from lookback_s before
+        `since_s` on, after waiting settle_s for texts sent just after a refusal: '' if nothing."""
+        if settle_s > 0:
+            time.sleep(settle_s)
+        said = self.link.words(self.sysid, since_s - lookback_s) if hasattr(self.link, "words") else []
+        return "vehicle says: " + " | ".join(f'"{t}"' for t in said[-4:]) if said else ""
+
+    def mission_check(self, count: int, since_s: float, timeout_s: float = MISSION_CHECK_S) -> str | None:
+        """PX4: wait for MISSION_CURRENT after an upload of `count` items and return why the
+        vehicle refuses the mission (its feasibility check: mission_state NO_MISSION with items
+        stored, mavlink_mission.cpp update_mission_state), or None if it takes it or does not
+        say. The navigator checks a new mission within a few hundred milliseconds; samples
+        from the first MISSION_CHECK_SETTLE_S after the upload may still describe the old one."""
+        deadline = time.monotonic() + timeout_s
+        settle = since_s + MISSION_CHECK_SETTLE_S
+        with self.link.subscribe(self.sysid, None, ("MISSION_CURRENT",)) as inbox:
+            while time.monotonic() < deadline:
+                msg = inbox.get(deadline - time.monotonic())
+                if msg is None:
+                    break
+                if time.monotonic() < settle or getattr(msg, "total", None) != count \
+                        or not hasattr(msg, "mission_state"):
+                    continue
+                if msg.mission_state == MISSION_STATE_NO_MISSION:
+                    words = [w for w in (self.link.words(self.sysid, since_s - 1.0) if hasattr(self.link, "words")
+                                         else []) if "ission" in w]
+                    return ("mission refused by the vehicle's mission check (MISSION_CURRENT "
+                            "mission_state NO_MISSION with the mission stored)"
+                            + ("; vehicle says: " + " | ".join(f'"{w}"' for w in words[-3:]) if words else ""))
+                return None
+        return None
 
     def request_message(self, mtype: str, msg_id: int, timeout_s: float = 3.0):
         """MAV_CMD_REQUEST_MESSAGE (512) for one message; falls back to the cached one."""

@@ -335,7 +335,7 @@ def format_status(t_s: float, statuses: list[AircraftStatus], spacing: list[str]
     parts = [f"T0+{t_s:7.1f}s"]
     for s in statuses:
         if s.error:
-            parts.append(f"{s.name}: ERROR")
+            parts.append(f"{s.name}: FAILED")
         elif not s.started:
             parts.append(f"{s.name}: waiting")
         elif s.ahead_s is None:
@@ -583,8 +583,19 @@ def start_fleet(plan_dir: str | Path, connections: list[str], *, sysid_map: dict
             th.start()
             actions.append(th)
 
+        reported: set[str] = set()
         try:
             while not stop.is_set():
+                # a vehicle that refused: its reason once, on its own line (the vehicle's words
+                # are in the error), and no more attempts for it
+                for s in statuses:
+                    if s.error and s.name not in reported:
+                        reported.add(s.name)
+                        print(("\r\033[K" if tty else "") + f"{s.name} (sysid {s.sysid}): {s.error}",
+                              file=out, flush=True)
+                        to_release.pop(s.name, None)
+                if reported and len(reported) == len(statuses):
+                    break                   # every aircraft refused: nothing left to monitor
                 for name in list(to_start):
                     if since_t0(name) >= to_start[name]:
                         del to_start[name]

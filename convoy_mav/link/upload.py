@@ -243,27 +243,45 @@ def _run_vehicle(ac: AircraftMission, v, pm: PlanMissions, out: VehicleOutcome, 
         out.holds = "its previous mission (nothing was written)"
         out.elapsed_s = time.monotonic() - t0
         return
-    if same_mission(items, old, ac.autopilot) is None:
-        out.status, out.holds = "verified", f"new mission ({_describe(items)}), already on board"
-        out.elapsed_s = time.monotonic() - t0
-        bar("verified", 1, 1)
-        return
+    check = getattr(v, "mission_check", None) if ac.autopilot == "px4" else None
     first_error = ""
+    if same_mission(items, old, ac.autopilot) is None:
+        refused = check(len(items), time.monotonic() - 2.0) if check else None
+        if refused is None:
+            out.status, out.holds = "verified", f"new mission ({_describe(items)}), already on board"
+            out.elapsed_s = time.monotonic() - t0
+            bar("verified", 1, 1)
+            return
+        # on board but refused by the vehicle: the same items again cannot succeed
+        out.status, out.reason, out.attempts = "failed", refused, 0
+        out.holds = f"the new mission ({_describe(items)}), which it refuses to fly"
+        out.elapsed_s = time.monotonic() - t0
+        bar("failed", 0, 1)
+        return
+    last_diff = None
     for attempt in range(1, attempts + 1):
         if abort.is_set():
             first_error = first_error or "interrupted (Ctrl-C)"
             break
         out.attempts = attempt
         try:
+            t_up = time.monotonic()
             v.upload(items, lambda d, n: bar(f"upload #{attempt}", d, n))
             got = v.download(lambda d, n: bar("verify", d, n))
             diff = same_mission(items, got, ac.autopilot)
             if diff is None:
+                refused = check(len(items), t_up) if check else None
+                if refused is not None:
+                    first_error = refused        # the vehicle's own verdict: no retry helps
+                    break
                 out.status, out.holds = "verified", f"new mission ({_describe(items)})"
                 out.elapsed_s = time.monotonic() - t0
                 bar("verified", 1, 1)
                 return
             first_error = first_error or f"verify: {diff}"
+            if diff == last_diff:
+                break                            # stored the same way twice: not the link
+            last_diff = diff
         except MissionAckError as exc:
             first_error = first_error or str(exc)
             if exc.code in _DEFINITE_REFUSALS:

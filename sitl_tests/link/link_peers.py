@@ -148,6 +148,11 @@ def make_start_plan_dir(root, n: int = 5, autopilot: str = "ardupilot", launch=L
         release_seq = len(items)
     items.append(MissionItem(seq=len(items), command=17, param3=-radius_m,
                              x=deg_to_e7(clat), y=deg_to_e7(clon), z=100.0))
+    if autopilot == "px4":
+        # the landing PX4's feasibility check demands (MIS_TKO_LAND_REQ 2), never reached
+        alat, alon, _ = enu2geodetic(0.0, -430.0, 0.0, launch[0], launch[1], 584.0)
+        items.append(MissionItem(seq=len(items), command=16, x=deg_to_e7(alat), y=deg_to_e7(alon), z=30.0))
+        items.append(MissionItem(seq=len(items), command=21, x=deg_to_e7(launch[0]), y=deg_to_e7(launch[1]), z=0.0))
     aircraft, schedule = [], []
     for i in range(n):
         name = f"uav{i + 1}"

@@ -37,7 +37,7 @@ def test_pymavlink_client_round_trip_against_mavsdk_server(mavsdk_server):
         assert [it.command for it in plan.mission_items] == [it.command for it in items]
         assert [it.x for it in plan.mission_items] == [it.x for it in items]
         got = client.download()
-        assert same_mission(items, got, "px4") is None
+        assert same_mission(items, got, "generic") is None
         client.set_current(3)
         client.clear()
         assert client.download() == []
@@ -50,7 +50,7 @@ def test_mavsdk_backend_round_trip_against_mavsdk_server(mavsdk_server):
         v = be.vehicles([7], timeout_s=5)[7]
         v.upload(items)
         got = v.download()
-        assert same_mission(items, got, "px4") is None
+        assert same_mission(items, got, "generic") is None
         result, plan = mavsdk_server.wait_mission()
         assert len(plan.mission_items) == 10
 
@@ -62,7 +62,7 @@ def test_missions_only_go_to_the_addressed_system():
         with PymavlinkBackend([a.endpoint, b.endpoint]) as be:
             vs = be.vehicles([7, 8], timeout_s=5)
             vs[7].upload(circle_mission(6))
-            assert same_mission(circle_mission(6), vs[7].download(), "px4") is None
+            assert same_mission(circle_mission(6), vs[7].download(), "generic") is None
             assert vs[8].download() == []
             assert b.incoming == []
 
@@ -95,5 +95,5 @@ def test_other_connection_kinds(kind):
         with PymavlinkBackend([ep]) as be:
             veh = be.vehicles([9], timeout_s=8)[9]
             veh.upload(items)
-            assert same_mission(items, veh.download(), "px4") is None
+            assert same_mission(items, veh.download(), "generic") is None
         assert len(v.wait_mission()[1].mission_items) == 6
