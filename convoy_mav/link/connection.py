@@ -216,6 +216,11 @@ class Link:
                 self.sent += 1
             except OSError:
                 pass           # a UDP peer not there yet; the protocol retries
+            except RuntimeError:
+                # pymavlink's udpin writes to every peer it has heard by iterating a set the
+                # reader thread adds to (a PX4 fleet on one port): this one send is lost, as on
+                # a radio; the protocol retries, and the heartbeat thread must not die of it
+                pass
 
     def _heartbeat_loop(self, hz: float) -> None:
         period = 1.0 / hz

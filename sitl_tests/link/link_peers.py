@@ -78,12 +78,18 @@ def mission_items(autopilot: str, n: int = 10, lat0: float = LAUNCH[0], lon0: fl
         items.append(MissionItem(seq=0, command=16, frame=0, x=deg_to_e7(lat0), y=deg_to_e7(lon0), z=584.0))
     items.append(MissionItem(seq=len(items), command=22, param1=15.0, z=80.0,
                              x=deg_to_e7(lat0), y=deg_to_e7(lon0)))
-    while len(items) < n - 1:
+    # PX4 (MIS_TKO_LAND_REQ 2) needs a landing after the loiter: approach 430 m south, land
+    landing = 2 if autopilot == "px4" else 0
+    while len(items) < n - 1 - landing:
         i = len(items)
         items.append(MissionItem(seq=i, command=16, x=deg_to_e7(lat0 + i * 4e-4 + tag * 1e-6), y=deg_to_e7(lon0 + i * 3e-4),
                                  z=100.0 + i))
-    items.append(MissionItem(seq=n - 1, command=17, param3=-(150.0 + tag), x=deg_to_e7(lat0 + 0.01),
+    items.append(MissionItem(seq=len(items), command=17, param3=-(150.0 + tag), x=deg_to_e7(lat0 + 0.01),
                              y=deg_to_e7(lon0), z=120.0))
+    if landing:
+        items.append(MissionItem(seq=len(items), command=16, x=deg_to_e7(lat0 - 430.0 / 111_195.0),
+                                 y=deg_to_e7(lon0), z=30.0))
+        items.append(MissionItem(seq=len(items), command=21, x=deg_to_e7(lat0), y=deg_to_e7(lon0), z=0.0))
     return items
 
 

@@ -8,16 +8,14 @@ it sends can leave the namespace's loopback and no other process shares those po
     unshare -n bash -c 'ip link set lo up && exec python -m pytest -m px4 sitl_tests/px4'
 
 `private_netns_problem()` says why the current process is not in such a namespace (then the tests
-skip). `Px4Fleet` starts N instances (instance N is MAV_SYS_ID N+1), each in its own fresh
-working directory, and stops them (SIGTERM, then SIGKILL) by process id.
+skip). `Px4Fleet` (convoy_mav.lab.px4) starts N instances (instance N is MAV_SYS_ID N+1), each in
+its own fresh working directory, and stops them (SIGTERM, then SIGKILL) by process id.
 """
 
 from __future__ import annotations
 
 import os
-import signal
 import subprocess
-import time
 from pathlib import Path
 
 ENV_VAR = "PX4_SITL_DIR"
@@ -64,67 +62,5 @@ def private_netns_problem() -> str | None:
     return None
 
 
-class Px4Fleet:
-    """N PX4 SITL instances (SIH fixed-wing) in `workdir/instance_N`; a context manager."""
-
-    def __init__(self, build: Path, count: int, workdir: Path, *, params: dict[str, float] | None = None,
-                 home: tuple[float, float, float] = (HOME_LAT_DEG, HOME_LON_DEG, HOME_ALT_AMSL_M)):
-        self.build = Path(build)
-        self.count = count
-        self.workdir = Path(workdir)
-        self.params = dict(params or {})
-        self.home = home
-        self.procs: list[subprocess.Popen] = []
-        self.logs: list[Path] = []
-
-    def start(self) -> "Px4Fleet":
-        env = dict(os.environ, PX4_SIM_MODEL="sihsim_airplane", PX4_SIMULATOR="sihsim", HEADLESS="1",
-                   PX4_HOME_LAT=repr(self.home[0]), PX4_HOME_LON=repr(self.home[1]),
-                   PX4_HOME_ALT=repr(self.home[2]))
-        for n in range(self.count):
-            d = self.workdir / f"instance_{n}"
-            d.mkdir(parents=True, exist_ok=True)
-            for stale in list(d.glob("parameters*.bson")) + [d / "eeprom"]:   # a fresh vehicle
-                if stale.is_dir():
-                    subprocess.run(["rm", "-rf", str(stale)], check=False)
-                elif stale.exists():
-                    stale.unlink()
-            log = d / "px4.log"
-            self.logs.append(log)
-            with open(log, "wb") as fh:
-                self.procs.append(subprocess.Popen(
-                    [str(self.build / "bin" / "px4"), "-i", str(n), "-d", str(self.build / "etc")],
-                    cwd=d, env=env, stdin=subprocess.DEVNULL, stdout=fh, stderr=subprocess.STDOUT,
-                    start_new_session=True))
-        return self
-
-    def stop(self) -> None:
-        for p in self.procs:
-            if p.poll() is None:
-                try:
-                    os.killpg(p.pid, signal.SIGTERM)     # its own session: px4 and nothing else
-                except ProcessLookupError:
-                    pass
-        deadline = time.monotonic() + 10.0
-        for p in self.procs:
-            try:
-                p.wait(timeout=max(0.1, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                try:
-                    os.killpg(p.pid, signal.SIGKILL)
-                except ProcessLookupError:
-                    pass
-                p.wait(timeout=5.0)
-        self.procs = []
-
-    def __enter__(self) -> "Px4Fleet":
-        return self.start()
-
-    def __exit__(self, *exc) -> None:
-        self.stop()
-
-    def log_tail(self, n: int = 0, lines: int = 20) -> str:
-        try:
-            return "\n".join(self.logs[n].read_text(errors="replace").splitlines()[-lines:])
-        except (OSError, IndexError):
-            return ""
+# the fleet runner is the lab's (the same one `python -m convoy_mav.lab.px4_dryrun` uses)
+from convoy_mav.lab.px4 import Px4Fleet  # noqa: E402,F401
