@@ -97,6 +97,17 @@ class FleetVehicle:
         with self._fleet._lock:
             return dict(self.vehicle.params)
 
+    @property
+    def mission_rejection(self) -> str | None:
+        """PX4: why its feasibility check refuses the stored mission (None: it takes it)."""
+        with self._fleet._lock:
+            return self.vehicle.mission_rejection
+
+    def load_mission(self, items) -> None:
+        """Store a mission directly (fixtures; a GCS uploads over MAVLink)."""
+        with self._fleet._lock:
+            self.vehicle.load_mission(items)
+
     def drop_link(self, seconds: float) -> None:
         """Lose every datagram to and from this vehicle for `seconds` wall seconds."""
         now = time.monotonic()
