@@ -109,7 +109,21 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--cell", action="append", help="run only this cell (name as printed); repeatable")
     ap.add_argument("--speedup", type=float, default=10.0, help="SITL speed-up (default 10)")
     ap.add_argument("--json", metavar="FILE", help="also write the figures here")
+    ap.add_argument("--table-from", nargs="+", metavar="FILE",
+                    help="print the table of saved --json figures instead of flying (later files add or "
+                    "replace runs, e.g. the fake columns of a later run)")
     args = ap.parse_args(argv)
+    if args.table_from:
+        results: dict[str, dict] = {}
+        heads = []
+        for f in args.table_from:
+            doc = json.loads(Path(f).read_text())
+            heads.append(f"{f}: {doc['date']}, ArduPilot {doc.get('ardupilot_commit') or '-'}")
+            for cell, row in doc["results"].items():
+                results.setdefault(cell, {}).update(row)
+        print("; ".join(heads))
+        print(table(results))
+        return 0
     runs = tuple(r for r in RUNS if r.startswith("fake")) if args.fake_only else RUNS
     cells = [c for c in MATRIX if not args.cell or c.name in args.cell]
     binary = None

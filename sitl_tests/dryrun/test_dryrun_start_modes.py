@@ -1,0 +1,69 @@
+"""`dryrun --start common` (the missions' own timing), plan directories flown as they are, and the
+options that belong to one kind of vehicle only. Real UDP sockets on 127.0.0.1 to fake vehicles."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from convoy_mav.cli import main
+
+MISSIONS = Path(__file__).resolve().parents[2] / "missions"
+
+pytestmark = pytest.mark.timeout(240)
+
+
+def test_common_start_flies_the_missions_own_timing_and_steers_nothing(tmp_path, capsys):
+    out = tmp_path / "common"
+    rc = main(["dryrun", str(MISSIONS / "default.toml"), "--out", str(out), "--start", "common", "--laps", "2"])
+    rep = json.loads((out / "report.json").read_text())
+    assert rc == 0 and rep["passed"], rep["failures"]
+    assert rep["flown"]["start"] == "common" and rep["flown"]["keep_phase"] is False
+    assert rep["options"]["start"] == "common" and rep["options"]["keep_phase"] is False
+    assert rep["flown"]["vehicles"] == "fake" and len(rep["flown"]["connections"]) == 6
+    assert all(a["started"] for a in rep["aircraft"])
+    md = (out / "report.md").read_text()
+    assert "switched to their missions at one instant" in md and "fake vehicles started by the dry run" in md
+    # the missions alone, no correction: entries still spaced as planned within the handoff slack
+    assert max(abs(a["relative_slot_error_s"]) for a in rep["aircraft"]) <= rep["timing"]["handoff_slack_s"]
+
+
+def test_a_plan_directory_is_flown_as_it_is(tmp_path):
+    plan_dir = tmp_path / "plan"
+    assert main(["plan", str(MISSIONS / "wide_sensor.toml"), "--out", str(plan_dir)]) == 0
+    before = {p.name: p.read_bytes() for p in plan_dir.iterdir() if p.is_file()}
+    out = tmp_path / "run"
+    rc = main(["dryrun", str(plan_dir), "--out", str(out), "--laps", "2", "--start", "common"])
+    assert rc == 0
+    # the very files that were given were uploaded, and the given directory is untouched
+    for name in ("plan.json", *[n for n in before if n.endswith(".waypoints")]):
+        assert (out / "plan" / name).read_bytes() == before[name]
+    assert {p.name: p.read_bytes() for p in plan_dir.iterdir() if p.is_file()} == before
+
+
+def _exit_code(argv: list[str]) -> int:
+    """main()'s exit code, or argparse's (it exits with 2 on a bad argument)."""
+    try:
+        return main(argv)
+    except SystemExit as exc:
+        return int(exc.code)
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--start", "common", "--timing", "release"], "--start common"),
+    (["--start", "common", "--late", "uav2=5"], "--late"),
+    (["--connect", "tcp:127.0.0.1:1", "--loss", "0.1"], "--loss"),
+    (["--connect", "tcp:127.0.0.1:1", "--sim-param", "SIM_PITOT_SITL=1"], "--sim-param"),
+    (["--sim-param", "SIM_PITOT_SITL"], "NAME=NUMBER"),
+    (["--start", "sideways"], "--start"),
+])
+def test_options_that_do_not_fit_are_one_line_errors_and_nothing_is_written(tmp_path, capsys, args, words):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "keep.txt").write_text("old result")
+    rc = _exit_code(["dryrun", str(MISSIONS / "default.toml"), "--out", str(out), *args])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and words in err[0], err
+    assert (out / "keep.txt").read_text() == "old result"
