@@ -67,3 +67,25 @@ def test_options_that_do_not_fit_are_one_line_errors_and_nothing_is_written(tmp_
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and len(err) == 1 and words in err[0], err
     assert (out / "keep.txt").read_text() == "old result"
+
+
+def test_dryrun_connect_flies_vehicles_the_user_runs(tmp_path, capsys):
+    """`--connect`: vehicles already running (here a fake fleet this test starts, as a user would
+    start a SITL); the dry run waits until they are ready to arm, then flies them."""
+    from convoy_mav.sim.fleet import Fleet
+
+    with Fleet(count=1, autopilot="ardupilot", home=(-35.363262, 149.165237, 584.0), speedup=5.0) as fleet:
+        conns = [x for ep in fleet.endpoints for x in ("--connect", ep)]
+        rc = main(["dryrun", str(MISSIONS / "wide_sensor.toml"), *conns, "--out", str(tmp_path / "out"),
+                   "--laps", "1", "--start", "common"])
+        held = fleet.vehicles[0].mission
+    rep = json.loads((tmp_path / "out" / "report.json").read_text())
+    assert rc == 0 and rep["passed"], rep["failures"]
+    assert rep["flown"]["vehicles"] == "connected" and rep["flown"]["connections"] == fleet.endpoints
+    assert rep["flown"]["ready"]["uav1"]["sysid"] == 1 and rep["flown"]["ready"]["uav1"]["autopilot"] == "ardupilot"
+    assert rep["options"]["speedup"] is None           # the vehicles' own clock, measured
+    assert "uav1: ready to arm" in capsys.readouterr().out
+    from convoy_mav.formats import waypoints
+    sent = waypoints.loads((tmp_path / "out" / "plan" / "uav1.waypoints").read_text())
+    assert len(held) == len(sent) and [h.command for h in held][1:] == [i.command for i in sent][1:]
+    assert rep["coverage"]["covered_fraction"] >= 0.99
