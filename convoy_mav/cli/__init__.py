@@ -15,6 +15,7 @@ import argparse
 import importlib
 import os
 import pkgutil
+import re
 import sys
 from collections.abc import Sequence
 
@@ -24,8 +25,22 @@ from convoy_mav.errors import ConvoyMavError
 EXIT_USAGE = 2
 
 
+# A value that starts with '-' and a digit is a signed number, or a list of them
+# ("-35.363262,149.165237", "-33.4,-70.6,520", "-1e3"), never an option: no option of ours
+# starts with a digit. argparse's own pattern only knows a lone number, so `--home -35.36,149.16`
+# failed with "expected one argument" and only `--home=-35.36,...` worked.
+_SIGNED_VALUE = re.compile(r"^-\.?\d")
+
+
 class _Parser(argparse.ArgumentParser):
-    """argparse that reports errors as one line and exit code 2 (argparse's own convention)."""
+    """argparse that reports errors as one line and exit code 2 (argparse's own convention),
+    and takes signed values (negative coordinates) after an option as people type them."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        # argparse consults this (in _parse_optional) to tell a negative number from an option;
+        # every sub-command parser is a _Parser too, so all options of all commands get it
+        self._negative_number_matcher = _SIGNED_VALUE
 
     def error(self, message: str):  # noqa: D102 - argparse API
         self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
