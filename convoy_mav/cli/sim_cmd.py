@@ -90,6 +90,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="home of every vehicle (default ArduPilot SITL's CMAC, 584 m AMSL)")
     p.add_argument("--state-dir", metavar="DIR", help="keep each vehicle's mission and params here")
     p.add_argument("--airborne", action="store_true", help="start in the air, loitering")
+    p.add_argument("--boot-s", type=_bounded(float, lambda v: 0 <= v <= 3600, "seconds 0..3600"), default=0.0,
+                   metavar="S", help="power on like a real ArduPlane: for S simulated seconds no GPS fix, no "
+                   "home, arming refused (pre-arm), and NO_SPACE to MISSION_COUNT in the first quarter "
+                   "(default 0: ready at once)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -103,7 +107,7 @@ def run(args: argparse.Namespace) -> int:
     fleet = Fleet(count=args.vehicles, autopilot=args.autopilot, base_port=args.port,
                   sysid_base=args.sysid_base, home=home, speedup=args.speedup, wind=args.wind,
                   loss=args.loss, signing_key=args.signing_key, state_dir=args.state_dir,
-                  shared_port=args.shared_port, airborne=args.airborne)
+                  shared_port=args.shared_port, airborne=args.airborne, boot_s=args.boot_s)
     stop = threading.Event()
 
     def on_signal(signum, frame):
@@ -113,7 +117,8 @@ def run(args: argparse.Namespace) -> int:
     try:
         with fleet:
             print(f"{args.vehicles} fake {args.autopilot} vehicle(s), speed-up {args.speedup:g}"
-                  + (", signed" if args.signing_key else "") + "; Ctrl-C to stop")
+                  + (", signed" if args.signing_key else "")
+                  + (f", booting for {args.boot_s:g} s (no GPS fix, no home)" if args.boot_s else "") + "; Ctrl-C to stop")
             for fv in fleet.vehicles:
                 print(f"sysid {fv.sysid:3d}  {fv.endpoint}   (MAVSDK: udpout://127.0.0.1:{fv.port})")
             sys.stdout.flush()

@@ -27,6 +27,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--attempts", type=int, default=3, help="upload attempts per vehicle (default 3)")
     p.add_argument("--timeout", type=float, default=5.0, metavar="S",
                    help="seconds to wait for each vehicle's HEARTBEAT (default 5)")
+    p.add_argument("--only", metavar="NAME[,NAME...]",
+                   help="upload and verify only these aircraft (e.g. after one was swapped or reset); "
+                        "the others are not contacted, need not be on line, and keep their missions")
+    p.add_argument("--home-timeout", type=float, default=60.0, metavar="S",
+                   help="seconds to wait for a vehicle that has no home position yet (just powered "
+                        "on, no GPS fix), and for a NO_SPACE it answers right after boot (default 60)")
     p.add_argument("--dry-run", action="store_true",
                    help="show what would be sent to whom and run the checks; write nothing to any "
                         "vehicle (only heartbeats and read-only requests such as HOME_POSITION are sent)")
@@ -43,17 +49,27 @@ def run(args: argparse.Namespace) -> int:
         raise LinkError(f"--attempts {args.attempts}: expected 1 or more")
     if args.max_home_distance < 0:
         raise LinkError(f"--max-home-distance {args.max_home_distance:g}: expected >= 0 m")
+    if args.home_timeout < 0:
+        raise LinkError(f"--home-timeout {args.home_timeout:g}: expected >= 0 s")
+    only = None
+    if args.only is not None:
+        from convoy_mav.link.upload import load_plan_missions, parse_only
+        only = parse_only(args.only, load_plan_missions(args.plan_dir))
     key = parse_signing_key(args.signing_key) if args.signing_key is not None else None
     if key is not None and args.backend == "mavsdk":
         raise LinkError("--signing-key needs --backend pymavlink: MAVSDK has no MAVLink 2 signing support")
     report = upload_fleet(args.plan_dir, args.connect, backend=args.backend, sysid_map=parse_map(args.map),
                           signing_key=key, home_max_distance_m=args.max_home_distance,
-                          dry_run=args.dry_run, attempts=args.attempts, discover_timeout_s=args.timeout)
+                          dry_run=args.dry_run, attempts=args.attempts, discover_timeout_s=args.timeout,
+                          only=only, home_timeout_s=args.home_timeout)
     print(report.table())
+    if only is not None:
+        n_all = len(report.outcomes)
+        print(f"--only: {', '.join(only)} ({len(only)} of {n_all} aircraft); the others were not contacted")
     if report.dry_run:
         print("dry run: nothing was written to any vehicle")
         return 0
-    failed = [o for o in report.outcomes if o.status != "verified"]
+    failed = [o for o in report.outcomes if o.status not in ("verified", "skipped")]
     if failed:
         for o in failed:
             print(f"convoy-mav upload: error: {o.name} (sysid {o.sysid}) failed: {o.reason}; "

@@ -27,6 +27,8 @@ BACKENDS = ("pymavlink", "mavsdk")
 DOWNLOAD_WINDOW_ARDUPILOT = 8
 MAV_CMD_GET_HOME_POSITION = 410
 MSG_ID_HOME_POSITION = 242
+MSG_ID_GPS_RAW_INT = 24
+MSG_ID_SYSTEM_TIME = 2
 
 
 class PymavlinkVehicle:
@@ -63,6 +65,23 @@ class PymavlinkVehicle:
         if msg is None:
             return None
         return msg.latitude / 1e7, msg.longitude / 1e7, msg.altitude / 1000.0
+
+    def gps_fix_type(self) -> int | None:
+        """GPS_RAW_INT.fix_type (0-1 no fix, 2 2D, 3 3D ...), asked for if not streamed; None
+        if the vehicle does not say."""
+        msg = self.link.latest(self.sysid, "GPS_RAW_INT", max_age_s=5.0)
+        if msg is None:
+            msg = self.client.request_message("GPS_RAW_INT", MSG_ID_GPS_RAW_INT, 1.0)
+        return None if msg is None else int(msg.fix_type)
+
+    def uptime_s(self) -> float | None:
+        """Seconds since the vehicle booted, in its own time (time_boot_ms), or None."""
+        for mtype in ("SYSTEM_TIME", "ATTITUDE", "GLOBAL_POSITION_INT"):
+            msg = self.link.latest(self.sysid, mtype, max_age_s=2.0)
+            if msg is not None:
+                return msg.time_boot_ms / 1000.0
+        msg = self.client.request_message("SYSTEM_TIME", MSG_ID_SYSTEM_TIME, 1.0)
+        return None if msg is None else msg.time_boot_ms / 1000.0
 
     def upload(self, items: list[MissionItem], progress: Progress | None = None) -> UploadResult:
         return self.client.upload(items, progress)

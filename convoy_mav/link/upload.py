@@ -35,6 +35,14 @@ from convoy_mav.missions.items import MissionItem
 
 # ACK codes that say the vehicle will never take this mission: retrying the same items is useless
 _DEFINITE_REFUSALS = {2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12}
+NO_SPACE = 4
+HOME_FIRST_TRY_S = 2.0           # seconds: home asked once (plus the fallback) before saying we wait
+HOME_RETRY_S = 2.0               # seconds per further try while waiting
+# ArduPlane answers MISSION_COUNT with NO_SPACE for a moment after power-on (its mission storage
+# is not ready yet): a NO_SPACE from a vehicle up for less than this (its own seconds since
+# boot, time_boot_ms) is retried for up to `boot_wait_s`, not taken as "mission too big"
+JUST_BOOTED_S = 60.0
+NO_SPACE_RETRY_S = 0.5
 
 
 @dataclass(frozen=True)
@@ -97,6 +105,33 @@ def parse_map(text: str | None) -> dict[str, int]:
     return out
 
 
+def parse_only(text: str | None, pm: PlanMissions) -> tuple[str, ...] | None:
+    """`--only uav3,uav5` -> ("uav3", "uav5") in plan order; None selects every aircraft."""
+    if text is None:
+        return None
+    names = [n.strip() for n in text.split(",")]
+    known = [a.name for a in pm.aircraft]
+    if not all(names):
+        raise LinkError(f"--only {text!r}: expected NAME[,NAME...] (aircraft: {', '.join(known)})")
+    unknown = [n for n in names if n not in known]
+    if unknown:
+        raise LinkError(f"--only {', '.join(unknown)}: not in the plan (aircraft: {', '.join(known)})")
+    return tuple(n for n in known if n in names)
+
+
+def select_aircraft(pm: PlanMissions, only: Iterable[str] | None) -> PlanMissions:
+    """The plan restricted to `only` (names, checked against the plan); all of it for None."""
+    if only is None:
+        return pm
+    only = set(only)
+    known = {a.name for a in pm.aircraft}
+    unknown = sorted(only - known)
+    if unknown or not only:
+        raise LinkError(f"--only {', '.join(unknown) or '(empty)'}: not in the plan "
+                        f"(aircraft: {', '.join(a.name for a in pm.aircraft)})")
+    return PlanMissions(pm.plan_dir, pm.plan, tuple(a for a in pm.aircraft if a.name in only))
+
+
 def resolve_mapping(pm: PlanMissions, overrides: dict[str, int],
                     discovered: Iterable[int] | None = None) -> dict[str, int]:
     """aircraft name -> sysid: `--map` overrides, then plan.json, then (if every aircraft lacks
@@ -130,8 +165,8 @@ def resolve_mapping(pm: PlanMissions, overrides: dict[str, int],
 @dataclass
 class VehicleOutcome:
     name: str
-    sysid: int
-    status: str = "pending"          # verified | failed | would-send
+    sysid: int | None
+    status: str = "pending"          # verified | failed | would-send | skipped (not in --only)
     reason: str = ""
     holds: str = ""
     backup: Path | None = None
@@ -146,7 +181,7 @@ class FleetUploadReport:
 
     @property
     def ok(self) -> bool:
-        return all(o.status in ("verified", "would-send") for o in self.outcomes)
+        return all(o.status in ("verified", "would-send", "skipped") for o in self.outcomes)
 
     def table(self) -> str:
         rows = [("aircraft", "sysid", "result", "attempts", "time_s", "detail")]
@@ -154,7 +189,7 @@ class FleetUploadReport:
             detail = o.reason if o.status != "verified" else o.holds
             if o.status == "failed":
                 detail = f"{o.reason}; now holds {o.holds}"
-            rows.append((o.name, str(o.sysid), o.status, str(o.attempts), f"{o.elapsed_s:.2f}", detail))
+            rows.append((o.name, "-" if o.sysid is None else str(o.sysid), o.status, str(o.attempts), f"{o.elapsed_s:.2f}", detail))
         w = [max(len(r[i]) for r in rows) for i in range(5)]
         return "\n".join("  ".join(c.ljust(w[i]) for i, c in enumerate(r[:5])) + "  " + r[5] for r in rows)
 
@@ -188,11 +223,61 @@ class _Bars:
             bar.close()
 
 
-def _precheck(pm: PlanMissions, mapping: dict[str, int], vehicles: dict, home_max_distance_m: float
-              ) -> list[str]:
+def _gps_note(v) -> str:
+    """Why a vehicle may have no home yet, as far as its GPS_RAW_INT tells."""
+    fix = v.gps_fix_type() if hasattr(v, "gps_fix_type") else None
+    if fix is None:
+        return "no HOME_POSITION answer yet"
+    if fix < 3:
+        return "no GPS fix yet"
+    return "GPS has a fix; home not set yet"
+
+
+def _wait_homes(pm: PlanMissions, mapping: dict[str, int], vehicles: dict, timeout_s: float,
+                out) -> dict[str, tuple[float, float, float] | None]:
+    """Each vehicle's home, all asked in parallel; a vehicle that has none yet (just powered on,
+    no GPS fix) is waited for up to `timeout_s` seconds, with one status line when the wait
+    starts and one when its home arrives."""
+    homes: dict[str, tuple[float, float, float] | None] = {}
+    lock = threading.Lock()
+    t0 = time.monotonic()
+    # at least 3 s in all: on a lossy link each request is a coin toss (20 % loss each way:
+    # 0.64), so fewer tries failed about 1 run in 20
+    deadline = t0 + max(timeout_s, 3.0)
+
+    def say(text: str) -> None:
+        with lock:
+            print(text, file=out, flush=True)
+
+    def one(ac: AircraftMission) -> None:
+        v = vehicles[mapping[ac.name]]
+        h = v.home(timeout_s=HOME_FIRST_TRY_S)
+        waited = False
+        while h is None and time.monotonic() < deadline:
+            if not waited and timeout_s > 0:
+                say(f"{ac.name}: waiting for a home position ({_gps_note(v)}); up to {timeout_s:g} s "
+                    f"(--home-timeout)")
+            waited = True
+            h = v.home(timeout_s=max(0.5, min(HOME_RETRY_S, deadline - time.monotonic())))
+        if waited and h is not None and timeout_s > 0:
+            say(f"{ac.name}: home position received after {time.monotonic() - t0:.1f} s")
+        homes[ac.name] = h
+
+    threads = [threading.Thread(target=one, args=(ac,), name=f"upload home {ac.name}", daemon=True)
+               for ac in pm.aircraft]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    return homes
+
+
+def _precheck(pm: PlanMissions, mapping: dict[str, int], vehicles: dict, home_max_distance_m: float,
+              home_timeout_s: float = 0.0, out=None) -> list[str]:
     """Every reason not to write anything (all vehicles checked, not just the first)."""
     problems = []
     launch = pm.launch
+    check_home = []
     for ac in pm.aircraft:
         v = vehicles[mapping[ac.name]]
         want = DIALECT_AUTOPILOT[ac.autopilot]
@@ -202,17 +287,25 @@ def _precheck(pm: PlanMissions, mapping: dict[str, int], vehicles: dict, home_ma
                             f"written for {ac.autopilot} ({want})")
             continue
         if launch is not None and home_max_distance_m > 0:
-            home = v.home()
-            if home is None:
-                problems.append(f"{ac.name} (sysid {v.sysid}): no HOME_POSITION (requested with "
-                                f"MAV_CMD_REQUEST_MESSAGE 242 and MAV_CMD_GET_HOME_POSITION); cannot check "
-                                f"its home against the plan's launch point (--max-home-distance 0 skips it)")
-                continue
-            d = distance_m(home[0], home[1], launch[0], launch[1])
-            if d > home_max_distance_m:
-                problems.append(f"{ac.name} (sysid {v.sysid}): home {home[0]:.6f},{home[1]:.6f} is "
-                                f"{d:.0f} m from the plan's launch {launch[0]:.6f},{launch[1]:.6f}; "
-                                f"expected within {home_max_distance_m:g} m")
+            check_home.append(ac)
+    if not check_home:
+        return problems
+    homes = _wait_homes(PlanMissions(pm.plan_dir, pm.plan, tuple(check_home)), mapping, vehicles,
+                        home_timeout_s, out if out is not None else sys.stdout)
+    for ac in check_home:
+        v = vehicles[mapping[ac.name]]
+        home = homes.get(ac.name)
+        if home is None:
+            problems.append(f"{ac.name} (sysid {v.sysid}): no HOME_POSITION within {max(home_timeout_s, 3.0):g} s "
+                            f"({_gps_note(v)}; requested with MAV_CMD_REQUEST_MESSAGE 242 and "
+                            f"MAV_CMD_GET_HOME_POSITION); cannot check its home against the plan's launch "
+                            f"point (--home-timeout waits longer, --max-home-distance 0 skips it)")
+            continue
+        d = distance_m(home[0], home[1], launch[0], launch[1])
+        if d > home_max_distance_m:
+            problems.append(f"{ac.name} (sysid {v.sysid}): home {home[0]:.6f},{home[1]:.6f} is "
+                            f"{d:.0f} m from the plan's launch {launch[0]:.6f},{launch[1]:.6f}; "
+                            f"expected within {home_max_distance_m:g} m")
     return problems
 
 
@@ -227,8 +320,15 @@ def _holds(old: list[MissionItem], now: list[MissionItem], autopilot: str) -> bo
     return same_mission(old, now, autopilot) is None
 
 
+def _just_booted(v) -> bool:
+    """The vehicle powered on less than JUST_BOOTED_S of its own seconds ago (unknown: no)."""
+    up = v.uptime_s() if hasattr(v, "uptime_s") else None
+    return up is not None and up < JUST_BOOTED_S
+
+
 def _run_vehicle(ac: AircraftMission, v, pm: PlanMissions, out: VehicleOutcome, attempts: int,
-                 bar: Callable[[str, int, int], None], abort: threading.Event) -> None:
+                 bar: Callable[[str, int, int], None], abort: threading.Event,
+                 boot_wait_s: float = 0.0) -> None:
     t0 = time.monotonic()
     items = list(ac.items)
     try:
@@ -249,13 +349,15 @@ def _run_vehicle(ac: AircraftMission, v, pm: PlanMissions, out: VehicleOutcome, 
         bar("verified", 1, 1)
         return
     first_error = ""
-    for attempt in range(1, attempts + 1):
+    attempt = 0
+    while attempt < attempts:
         if abort.is_set():
             first_error = first_error or "interrupted (Ctrl-C)"
             break
+        attempt += 1
         out.attempts = attempt
         try:
-            v.upload(items, lambda d, n: bar(f"upload #{attempt}", d, n))
+            v.upload(items, lambda d, n, a=attempt: bar(f"upload #{a}", d, n))
             got = v.download(lambda d, n: bar("verify", d, n))
             diff = same_mission(items, got, ac.autopilot)
             if diff is None:
@@ -265,6 +367,12 @@ def _run_vehicle(ac: AircraftMission, v, pm: PlanMissions, out: VehicleOutcome, 
                 return
             first_error = first_error or f"verify: {diff}"
         except MissionAckError as exc:
+            if exc.code == NO_SPACE and _just_booted(v) and time.monotonic() - t0 < boot_wait_s:
+                # ArduPlane right after power-on; not an attempt used up
+                bar("vehicle booting: NO_SPACE, retrying", 0, len(items))
+                time.sleep(NO_SPACE_RETRY_S)
+                attempt -= 1
+                continue
             first_error = first_error or str(exc)
             if exc.code in _DEFINITE_REFUSALS:
                 break
@@ -298,38 +406,68 @@ def upload_fleet(plan_dir: str | Path, connections: list[str], *, backend: str =
                  sysid_map: dict[str, int] | None = None, signing_key: bytes | None = None,
                  home_max_distance_m: float = 500.0, dry_run: bool = False, attempts: int = 3,
                  discover_timeout_s: float = 5.0, timeouts: Timeouts = Timeouts(),
-                 progress: bool | None = None, out=None) -> FleetUploadReport:
+                 progress: bool | None = None, out=None, only: Iterable[str] | None = None,
+                 home_timeout_s: float = 0.0) -> FleetUploadReport:
     """Put each aircraft's mission on its vehicle, verified; see the module docstring.
+
+    `only`: names of the aircraft to upload (the others are not contacted and need not be on
+    line; they are reported as "skipped"). `home_timeout_s`: how long to wait for a vehicle
+    that has no home yet (just powered on, no GPS fix), and for a NO_SPACE it answers right
+    after boot to clear, in seconds.
 
     Raises PrecheckError (nothing written) if the mapping, dialect or home check fails.
     Returns a report; `report.ok` is False if any vehicle failed (each says what it holds).
     """
     out = out if out is not None else sys.stdout
-    pm = load_plan_missions(plan_dir)
+    full = load_plan_missions(plan_dir)
+    pm = select_aircraft(full, only)
     overrides = sysid_map or {}
     if progress is None:
         progress = hasattr(out, "isatty") and out.isatty()
     report = FleetUploadReport(dry_run=dry_run)
+    selected = {a.name for a in pm.aircraft}
+    skipped = [VehicleOutcome(a.name, overrides.get(a.name, a.sysid), "skipped",
+                              "not in --only; not contacted, its mission untouched")
+               for a in full.aircraft if a.name not in selected]
+
+    def rows(these: list[VehicleOutcome]) -> list[VehicleOutcome]:
+        """In plan order, skipped aircraft included."""
+        by = {o.name: o for o in these + skipped}
+        return [by[a.name] for a in full.aircraft]
+
+    if only is not None:
+        # a sysid is needed per selected aircraft without hearing the whole fleet
+        unknown = sorted(set(overrides) - {a.name for a in full.aircraft})
+        if unknown:
+            raise PrecheckError(f"--map names {', '.join(unknown)}: not in the plan "
+                                f"(aircraft: {', '.join(a.name for a in full.aircraft)})")
+        overrides = {k: v for k, v in overrides.items() if k in selected}
+        no_sysid = [a.name for a in pm.aircraft if a.sysid is None and a.name not in overrides]
+        if no_sysid:
+            raise PrecheckError(f"--only: no sysid for {', '.join(no_sysid)} in plan.json; "
+                                f"give --map NAME=SYSID,... for the aircraft selected")
     if dry_run and not connections:
         mapping = resolve_mapping(pm, overrides)
-        for ac in pm.aircraft:
-            report.outcomes.append(VehicleOutcome(ac.name, mapping[ac.name], "would-send",
-                                                  f"{_describe(ac.items)} ({ac.autopilot}), not connected"))
+        mine = [VehicleOutcome(ac.name, mapping[ac.name], "would-send",
+                               f"{_describe(ac.items)} ({ac.autopilot}), not connected")
+                for ac in pm.aircraft]
+        report.outcomes = rows(mine)
         return report
     with open_backend(backend, connections, signing_key=signing_key, timeouts=timeouts) as be:
         need_discovery = all(ac.sysid is None and ac.name not in overrides for ac in pm.aircraft)
         discovered = be.discover(timeout_s=min(discover_timeout_s, 3.0)) if need_discovery else None
         mapping = resolve_mapping(pm, overrides, discovered)
         vehicles = be.vehicles(mapping.values(), timeout_s=discover_timeout_s)
-        problems = _precheck(pm, mapping, vehicles, home_max_distance_m)
+        problems = _precheck(pm, mapping, vehicles, home_max_distance_m, home_timeout_s, out)
         if problems:
             raise PrecheckError("; ".join(problems) + " (nothing was sent)")
         if dry_run:
+            mine = []
             for ac in pm.aircraft:
                 v = vehicles[mapping[ac.name]]
-                report.outcomes.append(VehicleOutcome(
-                    ac.name, v.sysid, "would-send",
-                    f"{_describe(ac.items)} ({ac.autopilot}) via {v.where}"))
+                mine.append(VehicleOutcome(ac.name, v.sysid, "would-send",
+                                           f"{_describe(ac.items)} ({ac.autopilot}) via {v.where}"))
+            report.outcomes = rows(mine)
             return report
         bars = _Bars([ac.name for ac in pm.aircraft], bool(progress))
         threads = []
@@ -342,7 +480,7 @@ def upload_fleet(plan_dir: str | Path, connections: list[str], *, backend: str =
                 t = threading.Thread(target=_run_vehicle, name=f"upload {ac.name}",
                                      args=(ac, v, pm, o, attempts,
                                            lambda ph, d, n, name=ac.name: bars.update(name, ph, d, n),
-                                           abort),
+                                           abort, home_timeout_s),
                                      daemon=True)
                 threads.append(t)
                 t.start()
@@ -359,4 +497,5 @@ def upload_fleet(plan_dir: str | Path, connections: list[str], *, backend: str =
                     t.join()
         finally:
             bars.close()
+    report.outcomes = rows(report.outcomes)
     return report

@@ -140,7 +140,7 @@ class Fleet:
                  seed: int = 0, physics_dt_s: float = 0.1, telemetry: bool = True,
                  params: dict[str, float] | None = None, home_spacing_m: float = 0.0,
                  headings_deg: list[float] | None = None,
-                 tlog_dir: str | Path | None = None):
+                 tlog_dir: str | Path | None = None, boot_s: float = 0.0):
         if not isinstance(count, int) or not 1 <= count <= 250:
             raise SimError(f"count: {count!r}; expected 1..250 vehicles")
         if not 1 <= sysid_base <= 256 - count:
@@ -188,7 +188,7 @@ class Fleet:
                     max_bank_deg=max_bank_deg, wind_speed_mps=float(wind[0]), wind_from_deg=float(wind[1]),
                     gust_mps=gust_mps, airborne=airborne, start_alt_m=start_alt_m, seed=seed + i,
                     start_heading_deg=float(headings_deg[i]) if headings_deg is not None else 0.0,
-                    signing_key=key, physics_dt_s=physics_dt_s, params=dict(params or {}),
+                    signing_key=key, physics_dt_s=physics_dt_s, params=dict(params or {}), boot_s=boot_s,
                     state_path=(Path(state_dir) / f"vehicle-{sysid_base + i}.json") if state_dir else None)
                 if intervals is not None:
                     cfg = replace(cfg, intervals_s={"HEARTBEAT": 1.0})

@@ -174,12 +174,14 @@ class MissionServer:
     `on_change(mission_type)` is called whenever a stored list changed (to persist it and
     hand it to the flight model). `current_seq()` marks the item being flown on download.
     `can_clear()` lets the vehicle refuse MISSION_CLEAR_ALL (ArduPilot: not while in AUTO).
+    `storage_ready()` False: MISSION_COUNT is answered NO_SPACE (a vehicle just powered on).
     """
 
     def __init__(self, personality: Personality, *, capacity: int, home: Callable[[], WireItem],
                  on_change: Callable[[int], None] = lambda t: None,
                  current_seq: Callable[[], int] = lambda: -1,
                  can_clear: Callable[[], bool] = lambda: True,
+                 storage_ready: Callable[[], bool] = lambda: True,
                  store: dict[int, list[WireItem]] | None = None):
         self.p = personality
         self.capacity = capacity
@@ -187,6 +189,7 @@ class MissionServer:
         self.on_change = on_change
         self.current_seq = current_seq
         self.can_clear = can_clear
+        self.storage_ready = storage_ready
         self.store: dict[int, list[WireItem]] = {t: [] for t in MISSION_TYPES}
         if store:
             self.store.update({t: list(v) for t, v in store.items()})
@@ -264,10 +267,12 @@ class MissionServer:
                 if self.p.name == "px4":
                     out.insert(0, statustext(2, "WPM: IGN MISSION_COUNT: Busy"))
                 return out
-        if msg.count > self.capacity:
+        if msg.count > self.capacity or not self.storage_ready():
+            # right after power-on ArduPlane's mission storage is not ready and it answers
+            # NO_SPACE for a moment (seen on ArduPlane SITL)
             out = [ack(src, mavlink.MAV_MISSION_NO_SPACE, mtype)]
             if self.p.name == "ardupilot":
-                out.append(statustext(4, f"Only {self.capacity} items are supported"))
+                out.append(statustext(4, f"Only {self.capacity if self.storage_ready() else 0} items are supported"))
             return out
         if msg.count == 0:
             self.store[mtype] = []

@@ -108,6 +108,11 @@ class VehicleConfig:
     capacity: int | None = None          # mission items; default from the personality
     physics_dt_s: float = 0.1            # simulated seconds per Aircraft.step (it sub-steps at 50 Hz)
     reboot_s: float = 1.5                # wall seconds a reboot keeps the vehicle silent
+    # Power-on like a real ArduPlane (SITL): for boot_s simulated seconds after each boot no GPS
+    # fix (GPS_RAW_INT fix 1, position 0,0), no home (no HOME_POSITION, GET_HOME_POSITION
+    # FAILED, home slot reads 0,0), arming refused by pre-arm checks; and during the first
+    # quarter of it MISSION_COUNT is answered NO_SPACE (mission storage not ready). 0: ready.
+    boot_s: float = 0.0
     intervals_s: dict[str, float] = field(default_factory=lambda: dict(DEFAULT_INTERVALS_S))
     params: dict[str, float] = field(default_factory=dict)
 
@@ -118,6 +123,8 @@ class VehicleConfig:
             raise SimError(f"home: ({self.home_lat_deg}, {self.home_lon_deg}) is not a latitude/longitude in degrees")
         if self.physics_dt_s <= 0:
             raise SimError(f"physics_dt_s: {self.physics_dt_s}; expected > 0")
+        if not (0.0 <= self.boot_s < math.inf):
+            raise SimError(f"boot_s: {self.boot_s}; expected 0 or more simulated seconds")
         get_personality(self.autopilot)
 
 
@@ -199,6 +206,7 @@ class Vehicle:
                                       current_seq=self._current_for_download,
                                       can_clear=lambda: self.aircraft.mode != "AUTO"
                                       or self.personality.name != "ardupilot",
+                                      storage_ready=lambda: self.uptime_s >= 0.25 * cfg.boot_s,
                                       store=store)
         self._push_mission()
         if state is None and cfg.state_path is not None:
@@ -210,6 +218,16 @@ class Vehicle:
         self._reached_repeats: list[int] = []      # PX4 repeats MISSION_ITEM_REACHED
         self._boot_messages = [statustext(6, "ArduPlane V4.6.0 (fake convoy-mav)" if self.personality.name == "ardupilot"
                                           else "PX4 v1.15.0 (fake convoy-mav)")]
+
+    @property
+    def uptime_s(self) -> float:
+        """Simulated seconds since this vehicle last powered on."""
+        return self.aircraft.time_s - self.boot_sim_s if hasattr(self, "boot_sim_s") else 0.0
+
+    @property
+    def booting(self) -> bool:
+        """Still without GPS fix and home after power-on (VehicleConfig.boot_s)."""
+        return self.uptime_s < self.config.boot_s
 
     def _current_for_download(self) -> int:
         seq = self.aircraft.current_seq
@@ -270,6 +288,8 @@ class Vehicle:
 
     def home_item(self) -> WireItem:
         c = self.config
+        if self.booting:        # ArduPilot reads back its AHRS home, all zeros until it is set
+            return WireItem(seq=0, frame=0, command=16, x=0, y=0, z=0.0)
         return WireItem(seq=0, frame=0, command=16, x=int(round(c.home_lat_deg * 1e7)),
                         y=int(round(c.home_lon_deg * 1e7)), z=round(c.home_alt_amsl_m, 2))
 
@@ -397,6 +417,8 @@ class Vehicle:
         t_ms = self.time_boot_ms()
         if name == "HEARTBEAT":
             return self._heartbeat()
+        if name == "GLOBAL_POSITION_INT" and self.booting:
+            return mavlink.MAVLink_global_position_int_message(t_ms, 0, 0, 0, 0, 0, 0, 0, 65535)
         if name == "GLOBAL_POSITION_INT":
             return mavlink.MAVLink_global_position_int_message(
                 t_ms, int(round(a.lat_deg * 1e7)), int(round(a.lon_deg * 1e7)),
@@ -417,6 +439,10 @@ class Vehicle:
                                                       0, 0, 0, 0, 0, 0, 0, 0, 0)
         if name == "SYSTEM_TIME":
             return mavlink.MAVLink_system_time_message(int(self._unix_time() * 1e6), t_ms)
+        if name == "GPS_RAW_INT" and self.booting:
+            return mavlink.MAVLink_gps_raw_int_message(
+                int((a.time_s - self.boot_sim_s) * 1e6), mavlink.GPS_FIX_TYPE_NO_FIX, 0, 0, 0,
+                65535, 65535, 0, 65535, 0)
         if name == "GPS_RAW_INT":
             return mavlink.MAVLink_gps_raw_int_message(
                 int((a.time_s - self.boot_sim_s) * 1e6), 3, int(round(a.lat_deg * 1e7)), int(round(a.lon_deg * 1e7)),
@@ -425,7 +451,7 @@ class Vehicle:
         if name == "MISSION_CURRENT":
             return self._mission_current()
         if name == "HOME_POSITION":
-            return self._home_position()
+            return None if self.booting else self._home_position()
         if name == "EXTENDED_SYS_STATE":
             landed = mavlink.MAV_LANDED_STATE_IN_AIR if a.relative_alt_m > 1.0 else mavlink.MAV_LANDED_STATE_ON_GROUND
             return mavlink.MAVLink_extended_sys_state_message(mavlink.MAV_VTOL_STATE_FW, landed)
@@ -531,6 +557,14 @@ class Vehicle:
     def _command(self, command: int, p, src, *, is_int: bool, frame: int = 0) -> list:
         a = self.aircraft
         R = mavlink
+        if command == R.MAV_CMD_COMPONENT_ARM_DISARM and p[0] > 0.5 and self.booting and not a.armed:
+            text = ("PreArm: GPS 1: Bad fix" if self.personality.name == "ardupilot"
+                    else "Preflight Fail: GPS fix too low")
+            return [self._ack(command, R.MAV_RESULT_FAILED, src), statustext(3, text)]
+        if command == R.MAV_CMD_GET_HOME_POSITION:
+            if self.booting:                  # ArduPilot: home not set -> MAV_RESULT_FAILED
+                return [self._ack(command, R.MAV_RESULT_FAILED, src)]
+            return [self._ack(command, R.MAV_RESULT_ACCEPTED, src), self._home_position()]
         if command == R.MAV_CMD_COMPONENT_ARM_DISARM:
             ok = a.arm(p[0] > 0.5)
             return [self._ack(command, R.MAV_RESULT_ACCEPTED if ok else R.MAV_RESULT_FAILED, src), self._heartbeat()]
@@ -591,6 +625,9 @@ class Vehicle:
         if command in (R.MAV_CMD_REQUEST_MESSAGE, R.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES):
             msg_id = 148 if command == R.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES else int(p[0])
             name = _NAMES_BY_ID.get(msg_id)
+            if name == "HOME_POSITION" and self.booting:
+                # ArduPilot accepts the request and sends nothing until home is set
+                return [self._ack(command, R.MAV_RESULT_ACCEPTED, src)]
             m = self._build(name, 0.0) if name else None
             if m is None:
                 return [self._ack(command, R.MAV_RESULT_UNSUPPORTED, src)]
