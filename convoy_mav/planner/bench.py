@@ -2,7 +2,8 @@
 
 Targets (2-core CI machine): optimal_dwell under 100 us per call (it is closed form), a
 wind-aware protection_circles for 6 aircraft under 50 ms, make_plan for each bundled scenario
-under 0.5 s (it runs on every `convoy-mav plan`).
+under 50 ms (it runs on every `convoy-mav plan`; timed cold: the planner's shared node grids are
+cleared before every run, as in a fresh `convoy-mav plan` process).
 """
 
 from __future__ import annotations
@@ -48,12 +49,18 @@ def main() -> int:
     print(f"protection_circles (wind) {t * 1e3:7.1f} ms        (target < 50 ms)")
 
     from convoy_mav.plan import make_plan
+    from convoy_mav.planner.wind import clear_caches
     from convoy_mav.scenario import load_scenario
+
+    def cold(sc):
+        clear_caches()
+        make_plan(sc)
+
     for path in sorted(MISSIONS.glob("*.toml")):
         sc = load_scenario(path)
-        t = _best_of(lambda: make_plan(sc))
-        ok &= t < 0.5
-        print(f"make_plan {path.name:<16} {t * 1e3:7.1f} ms        (target < 500 ms)")
+        t = _best_of(lambda: cold(sc), repeat=5)
+        ok &= t < 0.05
+        print(f"make_plan {path.name:<16} {t * 1e3:7.1f} ms        (target < 50 ms, cold)")
     print("all targets met" if ok else "TARGET MISSED")
     return 0 if ok else 1
 

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cached_property, lru_cache
 
 import numpy as np
 
@@ -31,6 +31,12 @@ def wind_vector_mps(speed_mps: float, from_deg: float) -> tuple[float, float]:
 def groundspeed_mps(track_theta: np.ndarray | float, airspeed_mps: float,
                     wind_e_mps: float, wind_n_mps: float) -> np.ndarray | float:
     """Groundspeed along ground track direction(s) track_theta (rad, CCW from east)."""
+    if wind_e_mps == 0.0 and wind_n_mps == 0.0 and airspeed_mps > 0:
+        # still air: the formula below gives (+-0) + sqrt(V*V) = V exactly (a correctly rounded
+        # sqrt of a rounded square returns the number), so skip the trigonometry
+        if np.ndim(track_theta) == 0:
+            return float(airspeed_mps) if isinstance(track_theta, float) else np.float64(airspeed_mps)
+        return np.full(np.shape(track_theta), float(airspeed_mps))
     te, tn = np.cos(track_theta), np.sin(track_theta)
     along = wind_e_mps * te + wind_n_mps * tn
     cross = wind_e_mps * tn - wind_n_mps * te
@@ -83,13 +89,16 @@ class CircleTrack:
             return 0.0
         if panels is None:
             panels = max(8, int(math.ceil(256 * sweep_rad / TWO_PI)))
-        edges = np.linspace(0.0, sweep_rad, panels + 1)
-        half = 0.5 * (edges[1:] - edges[:-1])
-        mid = 0.5 * (edges[1:] + edges[:-1])
-        s = (mid[:, None] + half[:, None] * _GL_X[None, :]).ravel()
-        w = (half[:, None] * _GL_W[None, :]).ravel()
-        phi = phi_start + self.direction * s
-        return float(np.sum(w * self.radius_m / self.groundspeed(phi)))
+        s, w = _gl_nodes(float(sweep_rad), int(panels))
+        if phi_start == 0.0:
+            # a lap, or a sweep from angle 0 (angle_after): the nodes do not depend on the
+            # circle's radius or centre, so their groundspeeds are computed once per wind,
+            # airspeed and direction (make_plan times hundreds of radii in its searches)
+            vg = _groundspeed_at(float(sweep_rad), int(panels), self.direction, self.airspeed_mps,
+                                 self.wind_e_mps, self.wind_n_mps)
+        else:
+            vg = self.groundspeed(phi_start + self.direction * s)
+        return float(np.sum(w * self.radius_m / vg))
 
     @cached_property
     def lap_s(self) -> float:
@@ -99,12 +108,8 @@ class CircleTrack:
     @cached_property
     def _table(self):
         """Cumulative time from angle 0 along the direction of flight, on a fine grid."""
-        n = 2048
-        sweep = np.linspace(0.0, TWO_PI, n + 1)
-        half = 0.5 * (sweep[1:] - sweep[:-1])
-        mid = 0.5 * (sweep[1:] + sweep[:-1])
-        s = mid[:, None] + half[:, None] * _GL_X[None, :]
-        dt = np.sum(half[:, None] * _GL_W[None, :] * self.radius_m / self.groundspeed(self.direction * s), axis=1)
+        sweep, hw, vg = _table_nodes(self.direction, self.airspeed_mps, self.wind_e_mps, self.wind_n_mps)
+        dt = np.sum(hw * self.radius_m / vg, axis=1)
         return sweep, np.concatenate([[0.0], np.cumsum(dt)])
 
     def angle_after(self, phi_start: float, t_s: float) -> float:
@@ -134,6 +139,54 @@ class CircleTrack:
         t0 = float(np.interp(s0, sweep_tab, time_tab))
         s = np.interp((t0 + np.asarray(times_s)) % self.lap_s, time_tab, sweep_tab)
         return (self.direction * s) % TWO_PI
+
+
+# -- node grids and their groundspeeds, shared by every circle of the same wind and airspeed ------
+# (the same floating-point operations as computing them per circle, so the same results, bit for bit)
+@lru_cache(maxsize=512)
+def _gl_nodes(sweep_rad: float, panels: int) -> tuple[np.ndarray, np.ndarray]:
+    """Composite Gauss-Legendre nodes (sweep from 0, rad) and weights over [0, sweep_rad]."""
+    edges = np.linspace(0.0, sweep_rad, panels + 1)
+    half = 0.5 * (edges[1:] - edges[:-1])
+    mid = 0.5 * (edges[1:] + edges[:-1])
+    s = (mid[:, None] + half[:, None] * _GL_X[None, :]).ravel()
+    w = (half[:, None] * _GL_W[None, :]).ravel()
+    s.flags.writeable = w.flags.writeable = False
+    return s, w
+
+
+@lru_cache(maxsize=512)
+def _groundspeed_at(sweep_rad: float, panels: int, direction: int, airspeed_mps: float,
+                    wind_e_mps: float, wind_n_mps: float) -> np.ndarray:
+    """Groundspeeds at the nodes of _gl_nodes(sweep_rad, panels), swept from angle 0."""
+    s, _ = _gl_nodes(sweep_rad, panels)
+    phi = 0.0 + direction * s
+    vg = np.asarray(groundspeed_mps(np.asarray(phi) + direction * math.pi / 2, airspeed_mps,
+                                    wind_e_mps, wind_n_mps))
+    vg.flags.writeable = False
+    return vg
+
+
+@lru_cache(maxsize=64)
+def _table_nodes(direction: int, airspeed_mps: float, wind_e_mps: float, wind_n_mps: float):
+    """CircleTrack._table's grid: sweep edges, half-width x weight, and groundspeed per node."""
+    n = 2048
+    sweep = np.linspace(0.0, TWO_PI, n + 1)
+    half = 0.5 * (sweep[1:] - sweep[:-1])
+    mid = 0.5 * (sweep[1:] + sweep[:-1])
+    s = mid[:, None] + half[:, None] * _GL_X[None, :]
+    hw = half[:, None] * _GL_W[None, :]
+    vg = groundspeed_mps(np.asarray(direction * s) + direction * math.pi / 2, airspeed_mps,
+                         wind_e_mps, wind_n_mps)
+    for a in (sweep, hw, vg):
+        a.flags.writeable = False
+    return sweep, hw, vg
+
+
+def clear_caches() -> None:
+    """Forget the shared node grids (benchmarks time a cold `make_plan`, as one `convoy-mav plan` runs)."""
+    for fn in (_gl_nodes, _groundspeed_at, _table_nodes):
+        fn.cache_clear()
 
 
 def chord_half_angle(radius_m: float, center_dist_m: float, r_m: float) -> float:
