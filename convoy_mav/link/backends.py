@@ -66,6 +66,11 @@ class PymavlinkVehicle:
             return None
         return msg.latitude / 1e7, msg.longitude / 1e7, msg.altitude / 1000.0
 
+    @property
+    def sent(self) -> int:
+        """Mission-protocol datagrams sent to this vehicle so far."""
+        return self.client.sent
+
     def gps_fix_type(self) -> int | None:
         """GPS_RAW_INT.fix_type (0-1 no fix, 2 2D, 3 3D ...), asked for if not streamed; None
         if the vehicle does not say."""

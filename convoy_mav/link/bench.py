@@ -15,6 +15,9 @@ The floor is the protocol's own: an n-item upload is n+1 request/answer exchange
 (COUNT->REQUEST, ITEM->REQUEST..., ITEM->ACK) and a download n+1 more (REQUEST_LIST->COUNT,
 REQUEST_INT->ITEM...), so 2(n+1) round trips, with the round trip measured as
 COMMAND_LONG -> COMMAND_ACK on the same fake vehicles.
+
+Then the lossy-link target (`loss_target`): one vehicle at 20 % loss each way within 3x the
+clean time, and at most 2x the clean case's datagrams sent per delivered item.
 """
 
 from __future__ import annotations
@@ -68,6 +71,48 @@ def _parallel(fns) -> list:
     for t in ths:
         t.join()
     return res
+
+
+def loss_target(autopilot: str, n: int, repeats: int, loss: float = 0.2) -> tuple[list[str], bool]:
+    """Target: upload + verify of one vehicle at `loss` within 3x the clean time (medians of
+    `repeats` runs, each a new mission), sending at most 2x the clean case's datagrams per
+    delivered item (means). Datagrams are the mission-protocol messages the client sends
+    (MISSION_COUNT, items, REQUEST_LIST, item requests, ACKs, probes; not the 1 Hz heartbeat)."""
+    from convoy_mav.sim.fleet import Fleet
+
+    res = {}
+    for p in (0.0, loss):
+        times, per_item, failed = [], [], 0
+        with Fleet(count=1, autopilot=autopilot, loss=p, seed=11) as fleet, \
+                PymavlinkBackend(fleet.endpoints) as be:
+            v = be.vehicles([fleet.vehicles[0].sysid], timeout_s=20)[fleet.vehicles[0].sysid]
+            for k in range(repeats):
+                items = bench_mission(autopilot, n, 1000 + k)
+                s0 = v.client.sent
+                t0 = time.monotonic()
+                try:
+                    v.upload(items)
+                    ok = same_mission(items, v.download(), autopilot) is None
+                except Exception:
+                    ok = False
+                times.append(time.monotonic() - t0)
+                if ok:
+                    per_item.append((v.client.sent - s0) / n)
+                else:
+                    failed += 1
+        res[p] = (statistics.median(times), statistics.mean(per_item) if per_item else float("nan"), failed,
+                  max(times))
+    (tc, dc, fc, _), (tl, dl, fl, worst) = res[0.0], res[loss]
+    ok = tl <= 3 * tc and dl <= 2 * dc and fc == 0 and fl == 0
+    lines = [
+        f"one vehicle, {n}-item {autopilot} mission, upload + verify, {repeats} runs each:",
+        f"  clean    median {tc:6.3f} s   {dc:5.2f} datagrams sent per delivered item   failed {fc}",
+        f"  {loss:.0%} loss median {tl:6.3f} s   {dl:5.2f} datagrams sent per delivered item   failed {fl}   "
+        f"(slowest {worst:.3f} s)",
+        f"  ratio    time {tl / tc:4.2f}x (target <= 3x)   datagrams per item {dl / dc:4.2f}x (target <= 2x)   "
+        + ("target met" if ok else "TARGET MISSED"),
+    ]
+    return lines, ok
 
 
 def run_backend(backend_cls, fleet, items, autopilot) -> tuple[float, int, str]:
@@ -214,6 +259,8 @@ def main(argv=None) -> int:
     ap.add_argument("--items", type=int, default=10)
     ap.add_argument("--autopilot", default="ardupilot", choices=("ardupilot", "px4"))
     ap.add_argument("--backends", default="pymavlink,upload,mavsdk,mavproxy")
+    ap.add_argument("--target-repeats", type=int, default=15,
+                    help="runs per case of the lossy-link target (0 skips it)")
     args = ap.parse_args(argv)
     from convoy_mav.sim.fleet import Fleet
 
@@ -257,7 +304,12 @@ def main(argv=None) -> int:
     for loss, count, b, dt, ok, note in rows:
         verified = "-".center(8) if ok is None else f"{ok:>4}/{count:<3}"
         print(f"{loss:>5} {count:>8}  {b:<20} {dt:8.3f}  {verified}  {note}")
-    return 0
+    met = True
+    if args.target_repeats > 0:
+        lines, met = loss_target(args.autopilot, n, args.target_repeats)
+        print()
+        print("\n".join(lines))
+    return 0 if met else 1
 
 
 if __name__ == "__main__":

@@ -42,6 +42,9 @@ from convoy_mav.missions.items import MISSION_TYPE_MISSION, MissionItem
 
 ACCEPTED = 0
 SEND_AHEAD_MAX = 4               # upload: items sent unasked beyond the last request, at most
+DOWNLOAD_RESTARTS = 3            # download: fresh starts after the vehicle aborted one (PX4)
+MISSION_ERROR = 1
+FINAL_PROBE_AFTER = 2            # upload: silent timeouts after the last item before probing
 INVALID_SEQUENCE = 13
 DENIED = 14
 OPERATION_CANCELLED = 15
@@ -73,21 +76,29 @@ class UploadResult:
 
 
 class _Rto:
-    """Retransmission timeout from measured exchange times (as TCP does, Karn's rule: only
-    exchanges without a resend are sampled): min(ceiling, max(floor, 4 x smoothed RTT))."""
+    """Retransmission timeout from measured exchange times, as TCP computes it (RFC 6298:
+    smoothed RTT + 4 x its mean deviation; Karn's rule: only exchanges without a resend are
+    sampled), between `floor_s` and `ceiling_s`. A steady link (a loopback ArduPilot answers on its
+    next 20 ms tick) is nudged soon after its usual answer time; a jittery radio link gets room."""
 
-    def __init__(self, ceiling_s: float, floor_s: float = 0.08, srtt: float | None = None):
+    def __init__(self, ceiling_s: float, floor_s: float = 0.05, srtt: float | None = None,
+                 rttvar: float | None = None):
         self.ceiling_s, self.floor_s = ceiling_s, floor_s
         self.srtt: float | None = srtt
+        self.rttvar: float | None = rttvar if rttvar is not None else (None if srtt is None else srtt / 2)
 
     def sample(self, rtt_s: float) -> None:
-        self.srtt = rtt_s if self.srtt is None else 0.8 * self.srtt + 0.2 * rtt_s
+        if self.srtt is None:
+            self.srtt, self.rttvar = rtt_s, rtt_s / 2
+        else:
+            self.rttvar = 0.75 * self.rttvar + 0.25 * abs(self.srtt - rtt_s)
+            self.srtt = 0.875 * self.srtt + 0.125 * rtt_s
 
     @property
     def timeout_s(self) -> float:
         if self.srtt is None:
             return self.ceiling_s
-        return min(self.ceiling_s, max(self.floor_s, 4.0 * self.srtt))
+        return min(self.ceiling_s, max(self.floor_s, self.srtt + 4.0 * self.rttvar))
 
 
 def _item_from_msg(msg) -> MissionItem:
@@ -115,6 +126,12 @@ class MissionClient:
         self.t = timeouts
         self.window = max(1, window)
         self._srtt: float | None = None     # smoothed exchange time, carried between transfers
+        self._rttvar: float | None = None   # ... and its mean deviation
+        self.sent = 0                        # datagrams this client sent (benchmarks count them)
+
+    def _send(self, build) -> None:
+        self.sent += 1
+        self.link.send(build)
 
     # -- upload -----------------------------------------------------------------------------
     def upload(self, items: list[MissionItem], progress: Progress | None = None,
@@ -125,10 +142,10 @@ class MissionClient:
             self.clear(mission_type)
             return UploadResult(0, True, 0, 0.0)
         t0 = time.monotonic()
-        types = ("MISSION_REQUEST", "MISSION_REQUEST_INT", "MISSION_ACK")
+        types = ("MISSION_REQUEST", "MISSION_REQUEST_INT", "MISSION_ACK", "MISSION_COUNT")
         with self.link.subscribe(self.sysid, self.compid, types) as inbox:
             send_count = lambda mav: mav.mission_count_send(self.sysid, self.compid, n, mission_type)  # noqa: E731
-            self.link.send(send_count)
+            self._send(send_count)
             newest = -1                 # newest seq the vehicle requested
             sent_max = -1               # highest seq we sent
             answered_at = 0.0
@@ -137,15 +154,35 @@ class MissionClient:
             denied = None
             last_progress = time.monotonic()
             progress_at = last_progress      # last time the transfer moved forward
-            rto = _Rto(self.t.item_timeout_s, srtt=self._srtt)
-            count_rto = _Rto(self.t.count_timeout_s, srtt=self._srtt)
+            rto = _Rto(self.t.item_timeout_s, srtt=self._srtt, rttvar=self._rttvar)
+            count_rto = _Rto(self.t.count_timeout_s, srtt=self._srtt, rttvar=self._rttvar)
             clean = True                # no resend since the last request (Karn's rule)
+            final_silent = 0            # silent timeouts after the last item was asked for and sent
+            probing = False             # a REQUEST_LIST asks whether the vehicle has finished
             while True:
-                self._srtt = rto.srtt
+                self._srtt, self._rttvar = rto.srtt, rto.rttvar
                 wait = count_rto.timeout_s if newest < 0 else rto.timeout_s
                 msg = inbox.get(max(0.0, last_progress + wait - time.monotonic()))
                 if msg is None:
                     tries += 1
+                    if newest == n - 1:
+                        # the last item was asked for and sent, and no ACK came: either our item or
+                        # the ACK was lost. Resend the item (a vehicle that has it ignores it, PX4
+                        # re-ACKs) and, from the second silence on, ask for the mission list: a
+                        # finished vehicle answers MISSION_COUNT, an ArduPilot still waiting DENIED.
+                        # Far quicker than sitting out `retries` timeouts for a lost ACK.
+                        final_silent += 1
+                        if final_silent > self.t.retries:
+                            return UploadResult(n, False, resent, time.monotonic() - t0)
+                        clean = False
+                        self._send_item(items[n - 1])
+                        resent += 1
+                        if final_silent >= FINAL_PROBE_AFTER:
+                            probing = True
+                            self._send(lambda mav: mav.mission_request_list_send(self.sysid, self.compid,
+                                                                                 mission_type))
+                        last_progress = time.monotonic()
+                        continue
                     if tries > self.t.retries and sent_max == n - 1:
                         # every item sent and the tail resent `retries` times with no answer: most
                         # likely the vehicle finished and its ACK was lost (a finished vehicle
@@ -163,7 +200,7 @@ class MissionClient:
                         raise MissionTimeoutError(self.sysid, "upload", what, tries, wait)
                     clean = False
                     if newest < 0:
-                        self.link.send(send_count)
+                        self._send(send_count)
                     else:
                         # either our item or the vehicle's next request was lost: resend the item,
                         # and send the next one too (the vehicle takes the item it expects whether
@@ -179,7 +216,17 @@ class MissionClient:
                     continue
                 if getattr(msg, "mission_type", 0) != mission_type:
                     continue
+                if msg.get_type() == "MISSION_COUNT":
+                    if not probing:
+                        continue            # an answer to someone else's REQUEST_LIST
+                    # finished (its ACK was lost): the verifying download decides. PX4 opened a
+                    # download for the probe; an ACK closes it (ArduPilot ignores it)
+                    self._send(lambda mav: mav.mission_ack_send(self.sysid, self.compid, ACCEPTED,
+                                                                mission_type))
+                    return UploadResult(n, False, resent, time.monotonic() - t0)
                 if msg.get_type() == "MISSION_ACK":
+                    if probing and msg.type == DENIED:
+                        continue            # the probe: still receiving our upload
                     if msg.type == ACCEPTED:
                         if sent_max == n - 1:
                             if progress:
@@ -217,24 +264,36 @@ class MissionClient:
                 last_progress = now
 
     def _send_item(self, it: MissionItem) -> None:
-        self.link.send(lambda mav: mav.mission_item_int_send(
+        self._send(lambda mav: mav.mission_item_int_send(
             self.sysid, self.compid, it.seq, it.frame, it.command, it.current, it.autocontinue,
             it.param1, it.param2, it.param3, it.param4, it.x, it.y, it.z, it.mission_type))
 
     # -- download ---------------------------------------------------------------------------
     def download(self, progress: Progress | None = None,
                  mission_type: int = MISSION_TYPE_MISSION) -> list[MissionItem]:
+        """The vehicle's mission. PX4 aborts a download with MAV_MISSION_ERROR when a request
+        arrives out of order (a network duplicate or reordering: "Req. WP was unexpected"); the
+        download then starts again, up to DOWNLOAD_RESTARTS times."""
+        for restart in range(DOWNLOAD_RESTARTS + 1):
+            try:
+                return self._download_once(progress, mission_type)
+            except MissionAckError as exc:
+                if exc.code != MISSION_ERROR or exc.seq is None or restart == DOWNLOAD_RESTARTS:
+                    raise
+        raise AssertionError("unreachable")
+
+    def _download_once(self, progress: Progress | None, mission_type: int) -> list[MissionItem]:
         with self.link.subscribe(self.sysid, self.compid,
                                  ("MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_ACK")) as inbox:
             req_list = lambda mav: mav.mission_request_list_send(self.sysid, self.compid, mission_type)  # noqa: E731
             count = None
             denied = None
-            list_rto = _Rto(self.t.count_timeout_s, srtt=self._srtt)
+            list_rto = _Rto(self.t.count_timeout_s, srtt=self._srtt, rttvar=self._rttvar)
             started = time.monotonic()
             tries = 0
             while time.monotonic() - started <= self.t.patience_s or tries <= self.t.retries:
                 tries += 1
-                self.link.send(req_list)
+                self._send(req_list)
                 deadline = time.monotonic() + list_rto.timeout_s
                 while count is None:
                     msg = inbox.get(deadline - time.monotonic())
@@ -257,7 +316,7 @@ class MissionClient:
                                           list_rto.timeout_s)
             got = self._download_items(inbox, count, mission_type, progress)
             for _ in range(3):
-                self.link.send(lambda mav: mav.mission_ack_send(self.sysid, self.compid, ACCEPTED,
+                self._send(lambda mav: mav.mission_ack_send(self.sysid, self.compid, ACCEPTED,
                                                                 mission_type))
             return got
 
@@ -271,7 +330,7 @@ class MissionClient:
         tries: dict[int, int] = {}
         first_at: dict[int, float] = {}
         next_seq = 0
-        rto = _Rto(self.t.download_item_timeout_s, srtt=self._srtt)
+        rto = _Rto(self.t.download_item_timeout_s, srtt=self._srtt, rttvar=self._rttvar)
         while len(got) < count:
             now = time.monotonic()
             while len(sent_at) < self.window and next_seq < count:
@@ -302,17 +361,17 @@ class MissionClient:
             elif mt == "MISSION_ACK" and msg.type not in (ACCEPTED, INVALID_SEQUENCE, OPERATION_CANCELLED,
                                                           DENIED):
                 raise MissionAckError(self.sysid, "download", msg.type, min(sent_at, default=None))
-        self._srtt = rto.srtt
+        self._srtt, self._rttvar = rto.srtt, rto.rttvar
         return [got[i] for i in range(count)]
 
     def _request_item(self, seq: int, mission_type: int) -> None:
-        self.link.send(lambda mav: mav.mission_request_int_send(self.sysid, self.compid, seq, mission_type))
+        self._send(lambda mav: mav.mission_request_int_send(self.sysid, self.compid, seq, mission_type))
 
     # -- clear / set current ----------------------------------------------------------------
     def clear(self, mission_type: int = MISSION_TYPE_MISSION) -> None:
         with self.link.subscribe(self.sysid, self.compid, ("MISSION_ACK",)) as inbox:
             for _ in range(self.t.retries + 1):
-                self.link.send(lambda mav: mav.mission_clear_all_send(self.sysid, self.compid, mission_type))
+                self._send(lambda mav: mav.mission_clear_all_send(self.sysid, self.compid, mission_type))
                 deadline = time.monotonic() + self.t.count_timeout_s
                 while True:
                     msg = inbox.get(deadline - time.monotonic())
@@ -330,7 +389,7 @@ class MissionClient:
         """MISSION_SET_CURRENT; success is a MISSION_CURRENT with that seq (there is no ACK)."""
         with self.link.subscribe(self.sysid, self.compid, ("MISSION_CURRENT",)) as inbox:
             for _ in range(self.t.retries + 1):
-                self.link.send(lambda mav: mav.mission_set_current_send(self.sysid, self.compid, seq))
+                self._send(lambda mav: mav.mission_set_current_send(self.sysid, self.compid, seq))
                 deadline = time.monotonic() + self.t.count_timeout_s
                 while True:
                     msg = inbox.get(deadline - time.monotonic())
@@ -351,7 +410,7 @@ class MissionClient:
         retries = self.t.retries if retries is None else retries
         with self.link.subscribe(self.sysid, self.compid, ("COMMAND_ACK",)) as inbox:
             for confirmation in range(retries + 1):
-                self.link.send(lambda mav, c=confirmation: mav.command_long_send(
+                self._send(lambda mav, c=confirmation: mav.command_long_send(
                     self.sysid, self.compid, command, min(c, 255), *p))
                 deadline = time.monotonic() + self.t.command_timeout_s
                 while True:
@@ -373,9 +432,9 @@ class MissionClient:
         with self.link.subscribe(self.sysid, None, (mtype,)) as inbox:
             deadline = time.monotonic() + timeout_s
             while time.monotonic() < deadline:
-                self.link.send(lambda mav: mav.command_long_send(
+                self._send(lambda mav: mav.command_long_send(
                     self.sysid, self.compid, 512, 0, msg_id, 0, 0, 0, 0, 0, 0))
-                msg = inbox.get(min(0.5, deadline - time.monotonic()))
+                msg = inbox.get(min(0.25, deadline - time.monotonic()))   # 4 Hz: a lost request costs little
                 if msg is not None:
                     return msg
         return self.link.latest(self.sysid, mtype)

@@ -172,6 +172,7 @@ class VehicleOutcome:
     backup: Path | None = None
     attempts: int = 0
     elapsed_s: float = 0.0
+    datagrams: int = 0               # mission-protocol datagrams sent to it (backup, upload, verify)
 
 
 @dataclass
@@ -329,6 +330,16 @@ def _just_booted(v) -> bool:
 def _run_vehicle(ac: AircraftMission, v, pm: PlanMissions, out: VehicleOutcome, attempts: int,
                  bar: Callable[[str, int, int], None], abort: threading.Event,
                  boot_wait_s: float = 0.0) -> None:
+    sent0 = getattr(v, "sent", 0)
+    try:
+        _run_vehicle_steps(ac, v, pm, out, attempts, bar, abort, boot_wait_s)
+    finally:
+        out.datagrams = getattr(v, "sent", 0) - sent0
+
+
+def _run_vehicle_steps(ac: AircraftMission, v, pm: PlanMissions, out: VehicleOutcome, attempts: int,
+                       bar: Callable[[str, int, int], None], abort: threading.Event,
+                       boot_wait_s: float) -> None:
     t0 = time.monotonic()
     items = list(ac.items)
     try:
