@@ -113,10 +113,12 @@ def _is_signed(msg) -> bool:
 class Inbox:
     """Messages for one (system, component) of the types asked for, in arrival order."""
 
-    def __init__(self, sysid: int, compid: int | None, types: Iterable[str]):
+    def __init__(self, sysid: int, compid: int | None, types: Iterable[str],
+                 me: tuple[int, int] = (GCS_SYSID, GCS_COMPID)):
         self.sysid = sysid
         self.compid = compid
         self.types = frozenset(types)
+        self.me = me                     # this ground station's (sysid, compid)
         self._q: queue.Queue = queue.Queue()
 
     def offer(self, msg) -> None:
@@ -127,7 +129,7 @@ class Inbox:
         # a message addressed to another ground station or component is not ours
         ts = getattr(msg, "target_system", 0)
         tc = getattr(msg, "target_component", 0)
-        if ts not in (0, GCS_SYSID) or tc not in (0, GCS_COMPID):
+        if ts not in (0, self.me[0]) or tc not in (0, self.me[1]):
             return
         self._q.put(msg)
 
@@ -260,7 +262,7 @@ class Link:
 
     @contextmanager
     def subscribe(self, sysid: int, compid: int | None, types: Iterable[str]) -> Iterator[Inbox]:
-        box = Inbox(sysid, compid, types)
+        box = Inbox(sysid, compid, types, me=(self.sysid, self.compid))
         with self._inbox_lock:
             self._inboxes.append(box)
         try:
