@@ -318,9 +318,12 @@ class FaultRelay:
             if msg.get_type() == "BAD_DATA":
                 continue
             frame = bytes(msg.get_msgbuf())
-            clean_sock, clean_addr = self.sides["clean"]
-            if clean_addr is not None:
-                clean_sock.sendto(frame, clean_addr)
+            clean_sock, clean_addrs = self.sides["clean"]
+            for a in list(clean_addrs or ()):        # every ground station on the clean port
+                try:
+                    clean_sock.sendto(frame, a)
+                except OSError:
+                    pass                             # one that has gone away
             sock, addr = self.sides["faulty"]
             if addr is not None:
                 self._faulty(frame, lambda d, s=sock, a=addr: s.sendto(d, a))
@@ -336,10 +339,11 @@ class FaultRelay:
                 except OSError:
                     continue
                 name = "faulty" if s is socks[0] else "clean"
-                self.sides[name][1] = addr
                 if name == "clean":
+                    self.sides["clean"][1] = (self.sides["clean"][1] or set()) | {addr}
                     self._to_vehicle(data)
                 else:
+                    self.sides["faulty"][1] = addr
                     # MAVLink 2 frame: msgid in bytes 7..9; 73 MISSION_ITEM_INT, 39 MISSION_ITEM
                     if len(data) > 10 and data[0] == 0xFD and int.from_bytes(data[7:10], "little") in (39, 73):
                         self.items_seen += 1
@@ -475,7 +479,8 @@ def _progress_line(r: TrialResult) -> str:
             + (f"  [{r.errors[0][:90]}]" if r.errors and any(o not in ("verified",) for o in r.outcomes) else ""))
 
 
-def table(results: list[TrialResult], title: str) -> str:
+def table(results: list[TrialResult], title: str,
+          setup: str = "vehicles per trial 1-3, on separate links or one shared link") -> str:
     cols = list(OUTCOMES)
     extra = sorted({o for r in results for o in r.outcomes} - set(cols))
     cols += extra
@@ -497,7 +502,7 @@ def table(results: list[TrialResult], title: str) -> str:
     if secs:
         lines += ["", f"per trial: median {statistics.median(secs):.1f} s, longest {max(secs):.1f} s "
                   f"(hang bound {HANG_S:g} s); loss 0-50 % each way, duplication and reordering 0-20 % in about "
-                  f"half the trials; vehicles per trial 1-3"]
+                  f"half the trials; {setup}"]
     bad = tot["mixed"] + tot["misdelivered"] + tot["hang"]
     lines.append(f"target 0 mixed, 0 misdelivered, 0 hangs: {'met' if bad == 0 else 'MISSED'}")
     return "\n".join(lines)
@@ -553,7 +558,8 @@ def main(argv=None) -> int:
         results.sort(key=lambda r: r.trial.index)
         title = (f"upload soak on fake vehicles, {len(results)} trials, seed {args.seed}, "
                  f"{args.jobs} at a time ({os.cpu_count()} CPUs)")
-    print(table(results, title))
+    print(table(results, title, "one trial at a time on the vehicles given" if args.connect
+                else "vehicles per trial 1-3, on separate links or one shared link"))
     print(f"({time.monotonic() - t0:.0f} s wall)")
     bad = [r for r in results if any(o in ("mixed", "misdelivered", "hang") for o in r.outcomes)]
     for r in bad[:20]:

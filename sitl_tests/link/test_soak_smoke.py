@@ -52,3 +52,27 @@ def test_a_second_ground_station_with_its_own_sysid_gets_its_replies():
         c.upload(items)
         from convoy_mav.link.protocol import same_mission
         assert same_mission(items, c.download(), "px4") is None
+
+
+@pytest.mark.timeout(200)
+def test_soak_against_vehicles_the_user_runs():
+    """`--connect`: the soak's relay between the ground side and a vehicle it did not start
+    (here `convoy-mav sim` in its own process, as a user would run ArduPilot SITL)."""
+    from sitl_net import free_udp_port
+
+    port = free_udp_port()
+    sim = subprocess.Popen([sys.executable, "-m", "convoy_mav", "sim", "--port", str(port), "--boot-s", "2"],
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert "fake ardupilot" in sim.stdout.readline()
+        r = subprocess.run([sys.executable, "-m", "convoy_mav.link.soak", "--connect", f"udpout:127.0.0.1:{port}",
+                            "--trials", "3", "--seed", "2"], capture_output=True, text=True, timeout=190)
+        assert r.returncode == 0, r.stdout + r.stderr
+        assert f"upload soak against 1 user-run vehicle(s) (udpout:127.0.0.1:{port}), 3 trials" in r.stdout
+        total = re.search(r"^\| all\s+\|\s+3 \|(.*)\|$", r.stdout, re.M)
+        assert total and sum(int(c) for c in total.group(1).split("|")) == 3
+        assert "setup-failed" not in r.stdout
+        assert "target 0 mixed, 0 misdelivered, 0 hangs: met" in r.stdout
+    finally:
+        sim.terminate()
+        sim.communicate(timeout=10)
