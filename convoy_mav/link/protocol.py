@@ -42,7 +42,7 @@ from convoy_mav.missions.items import MISSION_TYPE_MISSION, MissionItem
 
 ACCEPTED = 0
 SEND_AHEAD_MAX = 4               # upload: items sent unasked beyond the last request, at most
-DOWNLOAD_RESTARTS = 3            # download: fresh starts after the vehicle aborted one (PX4)
+DOWNLOAD_RESTARTS = 6            # download: fresh starts after the vehicle aborted one (PX4)
 MISSION_ERROR = 1
 FINAL_PROBE_AFTER = 2            # upload: silent timeouts after the last item before probing
 INVALID_SEQUENCE = 13
@@ -237,8 +237,11 @@ class MissionClient:
                         continue            # ArduPilot: not fatal, transfer stays open
                     if newest < 0 and msg.type == OPERATION_CANCELLED:
                         continue            # the end of an earlier transfer, not this one
-                    if newest < 0 and msg.type == DENIED and tries < self.t.retries:
-                        denied = msg.type   # busy with another transfer: ask again later
+                    if newest < 0 and msg.type in (DENIED, MISSION_ERROR) and tries < self.t.retries:
+                        # busy with another transfer (ArduPilot DENIED, PX4 ERROR), or PX4's
+                        # "No transfer" ERROR to an item of an earlier, abandoned transfer still on
+                        # the way: ask again later
+                        denied = msg.type
                         continue
                     raise MissionAckError(self.sysid, "upload", msg.type, newest)
                 seq = msg.seq
