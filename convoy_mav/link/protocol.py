@@ -237,12 +237,21 @@ class MissionClient:
                         continue            # ArduPilot: not fatal, transfer stays open
                     if newest < 0 and msg.type == OPERATION_CANCELLED:
                         continue            # the end of an earlier transfer, not this one
-                    if newest < 0 and msg.type in (DENIED, MISSION_ERROR) and tries < self.t.retries:
+                    if newest < 0 and msg.type in (DENIED, MISSION_ERROR) and (
+                            tries < self.t.retries or time.monotonic() - progress_at < self.t.patience_s):
                         # busy with another transfer (ArduPilot DENIED, PX4 ERROR), or PX4's
                         # "No transfer" ERROR to an item of an earlier, abandoned transfer still on
-                        # the way: ask again later
+                        # the way: ask again later. PX4 may be busy with a download of ours whose
+                        # final ACKs were all lost: an ACK ends it (ArduPilot ignores one)
+                        if msg.type == MISSION_ERROR and denied is None:
+                            self._send(lambda mav: mav.mission_ack_send(self.sysid, self.compid, ACCEPTED,
+                                                                        mission_type))
                         denied = msg.type
                         continue
+                    if msg.type == MISSION_ERROR and sent_max == n - 1 and newest >= 0:
+                        # PX4 finished on items we sent ahead (its ACK lost) and calls a resent
+                        # item "No transfer": the verifying download decides
+                        return UploadResult(n, False, resent, time.monotonic() - t0)
                     raise MissionAckError(self.sysid, "upload", msg.type, newest)
                 seq = msg.seq
                 if seq >= n or seq < newest or (newest < 0 and seq != 0) or seq > max(newest, sent_max) + 1:
