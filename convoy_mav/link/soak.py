@@ -33,7 +33,6 @@ from __future__ import annotations
 import argparse
 import io
 import json
-import math
 import os
 import random
 import statistics

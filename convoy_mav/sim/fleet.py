@@ -127,10 +127,6 @@ class FleetVehicle:
         with self._fleet._lock:
             self.vehicle.reboot(time.monotonic())
 
-    def load_mission(self, items) -> None:
-        with self._fleet._lock:
-            self.vehicle.load_mission(items)
-
     def call(self, fn):
         """Run fn(vehicle) under the fleet lock (for tests and tools poking the flight model)."""
         with self._fleet._lock:
