@@ -629,7 +629,8 @@ class Aircraft:
             advance(s, self._limits, TICK_S, bank_cmd_rad=self._bank_cmd,
                     climb_cmd_mps=self._climb_cmd, eas_cmd_mps=self._eas_cmd(),
                     eas2tas=self._k_tas, wind_east_mps=we, wind_north_mps=wn,
-                    full_throttle=self._ap and self._nav.kind == "takeoff")
+                    # TECS's pace is ArduPlane SITL's (sitl_tests/fidelity); PX4 is not calibrated
+                    tecs_paced=self._ap and self._nav.kind != "takeoff")
             self._ticks += 1
         ev, self._events = self._events, []
         return ev
@@ -1015,8 +1016,9 @@ class Aircraft:
             self._climb_cmd = 0.0
             return 0.0
         self._climb_cmd = self._limits.climb_max_mps
-        if s.climb_mps < self._climb_cmd:
+        if self._ap and s.climb_mps < self._climb_cmd:
             # the rotation pitches the aircraft up far faster than TECS would change its climb
+            # (ArduPlane SITL; PX4's take-off is slower still, not calibrated)
             s.climb_mps = min(self._climb_cmd, s.climb_mps + self._limits.rotate_accel_mps2 * NAV_DT_S)
         if s.up_m >= nav.alt_m:
             if self._ap:

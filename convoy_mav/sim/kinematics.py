@@ -128,9 +128,11 @@ class DubinsState:
 
 def advance(s: DubinsState, lim: AirframeLimits, dt_s: float, *, bank_cmd_rad: float,
             climb_cmd_mps: float, eas_cmd_mps: float, eas2tas: float,
-            wind_east_mps: float, wind_north_mps: float, full_throttle: bool = False) -> None:
+            wind_east_mps: float, wind_north_mps: float, tecs_paced: bool = True) -> None:
     """One explicit integration step of ``dt_s`` seconds (the caller keeps dt fixed).
-    full_throttle: the airspeed changes at the airframe's acceleration limit, not TECS's pace."""
+    tecs_paced: in flight the airspeed follows its target at TECS's pace (speed_tau_s,
+    speed_up_mps2, measured on ArduPlane SITL); False: at the airframe's acceleration limit alone
+    (full throttle in a take-off; autopilots not calibrated for it)."""
     # bank: first-order response, rate- and angle-limited
     max_bank = math.radians(lim.max_bank_deg)
     if bank_cmd_rad > max_bank:
@@ -149,7 +151,7 @@ def advance(s: DubinsState, lim: AirframeLimits, dt_s: float, *, bank_cmd_rad: f
     # speed: acceleration-limited approach to the target EAS
     dv = eas_cmd_mps - s.eas_mps
     step = (lim.accel_mps2 if s.airborne else lim.ground_accel_mps2) * dt_s
-    if s.airborne and not full_throttle:
+    if s.airborne and tecs_paced:
         if lim.speed_tau_s > dt_s:
             dv *= dt_s / lim.speed_tau_s
         if dv > lim.speed_up_mps2 * dt_s:

@@ -74,7 +74,9 @@ def test_dryrun_connect_flies_vehicles_the_user_runs(tmp_path, capsys):
     start a SITL); the dry run waits until they are ready to arm, then flies them."""
     from convoy_mav.sim.fleet import Fleet
 
-    with Fleet(count=1, autopilot="ardupilot", home=(-35.363262, 149.165237, 584.0), speedup=5.0) as fleet:
+    # just powered on: no GPS fix, no home, pre-arm checks failing for 20 vehicle seconds
+    with Fleet(count=1, autopilot="ardupilot", home=(-35.363262, 149.165237, 584.0), speedup=5.0,
+               boot_s=20.0) as fleet:
         conns = [x for ep in fleet.endpoints for x in ("--connect", ep)]
         rc = main(["dryrun", str(MISSIONS / "wide_sensor.toml"), *conns, "--out", str(tmp_path / "out"),
                    "--laps", "1", "--start", "common"])
@@ -84,7 +86,8 @@ def test_dryrun_connect_flies_vehicles_the_user_runs(tmp_path, capsys):
     assert rep["flown"]["vehicles"] == "connected" and rep["flown"]["connections"] == fleet.endpoints
     assert rep["flown"]["ready"]["uav1"]["sysid"] == 1 and rep["flown"]["ready"]["uav1"]["autopilot"] == "ardupilot"
     assert rep["options"]["speedup"] is None           # the vehicles' own clock, measured
-    assert "uav1: ready to arm" in capsys.readouterr().out
+    said = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("uav1: ")]
+    assert said[0].startswith("uav1: waiting for a GPS fix") and said[-1] == "uav1: ready to arm", said
     from convoy_mav.formats import waypoints
     sent = waypoints.loads((tmp_path / "out" / "plan" / "uav1.waypoints").read_text())
     assert len(held) == len(sent) and [h.command for h in held][1:] == [i.command for i in sent][1:]

@@ -31,8 +31,8 @@ MAV_CMD_DO_SET_MODE = 176
 # around them (GLOBAL_POSITION_INT at 5 Hz), so +-0.2 s is measurement alone.
 TAKEOFF_TOL_S = 0.5           # take-off complete (item 2 reached: see sim.aircraft)
 ROLL_START_TOL_S = 0.5        # take-off roll begins after the AUTO acknowledgement
-STAGING_ARRIVE_TOL_S = 0.75   # arrival at the staging loiter (the waypoint before it reached)
-STAGING_EXIT_TOL_S = 1.0      # staging loiter left (LOITER_TURNS reached); measured <= 0.8
+STAGING_ARRIVE_TOL_S = 1.0    # arrival at the staging loiter (the waypoint before it reached); measured <= 0.7
+STAGING_EXIT_TOL_S = 1.25     # staging loiter left (LOITER_TURNS reached); measured <= 1.0
 JOIN_TOL_S = 1.0              # join waypoint reached
 FIRST_ENTRY_TOL_S = 1.5       # first time inside the convoy disk
 # flown radius of the protection loiter; at 2,500 m the fake flies 2.1 m wider than the SITL

@@ -58,20 +58,20 @@ def test_ground_velocity_is_air_velocity_plus_wind():
 
 def test_airspeed_follows_tecs_pace_first_order_and_rate_capped():
     """Default limits: a speed-down is first order with speed_tau_s; a speed-up is also capped
-    at speed_up_mps2 (SITL's DO_CHANGE_SPEED steps, sitl_tests/fidelity); full throttle is not."""
+    at speed_up_mps2 (SITL's DO_CHANGE_SPEED steps, sitl_tests/fidelity); unpaced, the acceleration limit alone."""
     lim = AirframeLimits()
 
-    def after(eas0, target, seconds, full=False):
+    def after(eas0, target, seconds, paced=True):
         s = DubinsState(eas_mps=eas0, tas_mps=eas0, airborne=True)
         for _ in range(int(round(seconds / 0.02))):
             advance(s, lim, 0.02, bank_cmd_rad=0.0, climb_cmd_mps=0.0, eas_cmd_mps=target, eas2tas=1.0,
-                    wind_east_mps=0.0, wind_north_mps=0.0, full_throttle=full)
+                    wind_east_mps=0.0, wind_north_mps=0.0, tecs_paced=paced)
         return s.eas_mps
 
     down = after(22.0, 18.0, lim.speed_tau_s)
     assert down == pytest.approx(22.0 - 4.0 * (1 - math.exp(-1.0)), abs=0.05)     # 63 % in one tau
     assert after(18.0, 26.0, 3.0) == pytest.approx(18.0 + 3.0 * lim.speed_up_mps2, abs=0.05)
-    assert after(18.0, 26.0, 3.0, full=True) == pytest.approx(18.0 + 3.0 * lim.accel_mps2, abs=0.05)
+    assert after(18.0, 26.0, 3.0, paced=False) == pytest.approx(18.0 + 3.0 * lim.accel_mps2, abs=0.05)
 
 
 def test_bank_rate_and_climb_and_speed_limits():
