@@ -25,6 +25,8 @@ class FlightEvents:
     current: list[tuple[float, int]] = field(default_factory=list)    # (t, MISSION_CURRENT seq) on change
     airspeed: list[tuple[float, float]] = field(default_factory=list)  # (t, VFR_HUD airspeed m/s)
     groundspeed: list[tuple[float, float]] = field(default_factory=list)
+    reached: list[tuple[float, int]] = field(default_factory=list)     # (t, MISSION_ITEM_REACHED seq)
+    acks: list[tuple[float, int, int]] = field(default_factory=list)   # (t, COMMAND_ACK command, result)
     boot_offset_s: float | None = None               # tlog time - time_boot_ms / 1000
 
     def mode_at(self, custom_mode: int) -> float | None:
@@ -33,6 +35,18 @@ class FlightEvents:
             if m == custom_mode and i > 0:
                 return t
         return None
+
+    def ack_s(self, command: int) -> float | None:
+        """When the vehicle first accepted `command` (COMMAND_ACK MAV_RESULT_ACCEPTED)."""
+        return next((t for t, c, r in self.acks if c == command and r == 0), None)
+
+    def reached_after_s(self, t0: float) -> dict[int, float]:
+        """{seq: seconds after t0 of its first MISSION_ITEM_REACHED at or after t0}."""
+        out: dict[int, float] = {}
+        for t, seq in self.reached:
+            if t >= t0:
+                out.setdefault(seq, t - t0)
+        return out
 
     def seq_start_s(self, seq: int) -> float | None:
         """When mission item `seq` first became current."""
@@ -45,7 +59,8 @@ def read_events(path: str | Path) -> dict[int, FlightEvents]:
     mlog = mavutil.mavlink_connection(str(path), notimestamps=False)
     try:
         while True:
-            m = mlog.recv_match(type=["HEARTBEAT", "MISSION_CURRENT", "VFR_HUD", "GLOBAL_POSITION_INT"])
+            m = mlog.recv_match(type=["HEARTBEAT", "MISSION_CURRENT", "VFR_HUD", "GLOBAL_POSITION_INT",
+                                      "MISSION_ITEM_REACHED", "COMMAND_ACK"])
             if m is None:
                 break
             src = m.get_srcSystem()
@@ -65,6 +80,10 @@ def read_events(path: str | Path) -> dict[int, FlightEvents]:
             elif typ == "VFR_HUD":
                 ev.airspeed.append((t, float(m.airspeed)))
                 ev.groundspeed.append((t, float(m.groundspeed)))
+            elif typ == "MISSION_ITEM_REACHED":
+                ev.reached.append((t, int(m.seq)))
+            elif typ == "COMMAND_ACK":
+                ev.acks.append((t, int(m.command), int(m.result)))
             elif typ == "GLOBAL_POSITION_INT" and ev.boot_offset_s is None:
                 ev.boot_offset_s = t - m.time_boot_ms / 1000.0
     finally:

@@ -15,7 +15,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from pymavlink import mavutil
 
 from convoy_mav.dryrun.run import DryRunOptions, run_dryrun
 from convoy_mav.dryrun.track import circle_stats
@@ -40,27 +39,10 @@ FIRST_ENTRY_TOL_S = 1.5       # first time inside the convoy disk
 RADIUS_TOL_M = {"default-common": 1.0, "single-field0": 1.0, "single-field1500": 1.0, "single-field2500": 2.5}
 
 
-def _acks_and_reached(path: Path) -> tuple[dict[int, float], dict[int, dict[int, float]]]:
-    """{sysid: AUTO ack time}, {sysid: {seq: first MISSION_ITEM_REACHED time after it}}."""
-    t0: dict[int, float] = {}
-    reached: dict[int, dict[int, float]] = {}
-    mlog = mavutil.mavlink_connection(str(path), notimestamps=False)
-    try:
-        while (m := mlog.recv_match(type=["COMMAND_ACK", "MISSION_ITEM_REACHED"])) is not None:
-            s = m.get_srcSystem()
-            if m.get_type() == "COMMAND_ACK":
-                if m.command == MAV_CMD_DO_SET_MODE and m.result == 0:
-                    t0.setdefault(s, m._timestamp)
-            elif s in t0:
-                reached.setdefault(s, {}).setdefault(int(m.seq), m._timestamp - t0[s])
-    finally:
-        mlog.close()
-    return t0, reached
-
-
 def _flight(path: Path, plan: dict) -> dict[int, dict]:
     """Per sysid: events after the AUTO ack, roll start, first entry and flown circle."""
-    t0, reached = _acks_and_reached(path)
+    events = read_events(path)
+    t0 = {sid: ev.ack_s(MAV_CMD_DO_SET_MODE) for sid, ev in events.items()}
     tracks = read_tlog(path)
     out = {}
     for ac in plan["aircraft"]:
@@ -73,7 +55,7 @@ def _flight(path: Path, plan: dict) -> dict[int, dict]:
         inside = np.nonzero((t >= 0) & (np.hypot(e, n) <= plan["sensor_radius_m"]))[0]
         late = t >= t[-1] - 3 * float(plan["missions"]["lap_s"])      # the last three laps
         circ = circle_stats(e[late] - ac["center_e_m"], n[late] - ac["center_n_m"])
-        out[s] = {"reached": reached.get(s, {}), "roll_s": float(t[rolling[0]]) if len(rolling) else None,
+        out[s] = {"reached": events[s].reached_after_s(t0[s]), "roll_s": float(t[rolling[0]]) if len(rolling) else None,
                   "first_entry_s": float(t[inside[0]]) if len(inside) else None,
                   "radius_m": circ.mean_radius_m, "direction": circ.direction, "end_s": float(t[-1])}
     return out
