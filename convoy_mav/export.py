@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import io
 import json
+import dataclasses
 import math
 from pathlib import Path
 
@@ -48,6 +49,8 @@ def _jsonable(v):
         return [_jsonable(x) for x in v]
     if hasattr(v, "item") and callable(v.item):      # numpy scalars
         return _jsonable(v.item())
+    if dataclasses.is_dataclass(v) and not isinstance(v, type):
+        return {f.name: _jsonable(getattr(v, f.name)) for f in dataclasses.fields(v)}
     return v
 
 

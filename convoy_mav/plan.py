@@ -31,6 +31,7 @@ from convoy_mav.planner import (
     upwind_gamma,
     wind_vector_mps,
 )
+from convoy_mav.planner.loiter import LoiterModel, eas2tas_isa, loiter_model, store_float_m, store_whole_m
 from convoy_mav.scenario import Scenario
 
 MAX_FLEET = 64
@@ -63,6 +64,11 @@ class AircraftPlan:
     layer: int = 0            # altitude layer index (0 = base altitude)
     altitude_amsl_m: float = 0.0
     dwell_s: float = 0.0      # time inside the convoy disk per lap
+    # The loiter item's radius as the autopilot stores it, chosen so that the circle the
+    # autopilot really flies (planner.loiter) is radius_m (+ the plan's radius_target_offset_m);
+    # and the radius that model expects it to fly. 0: not modelled (older plan files).
+    commanded_radius_m: float = 0.0
+    expected_flown_radius_m: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -120,6 +126,15 @@ class Plan:
     radius_error_margin_max_m: float | None = None
     fleet: FleetSizing | None = None
     wind: WindReport | None = None
+    # Flown-radius model (planner.loiter) the commanded radii come from
+    radius_compensated: bool = False
+    radius_target_offset_m: float = 0.0   # flown circle aimed this much off R (inside the margin)
+    radius_uncertainty_m: float = 0.0     # model error the offset allows for
+    loiter_eas2tas: float = 1.0           # autopilot EAS2TAS at the circle altitude (ISA)
+    loiter_tas_mps: float = 0.0           # true airspeed flown on the circle
+    navl1_lim_bank_deg: float = 0.0       # the vehicle parameters the model used
+    navl1_period_s: float = 17.0
+    sitl_pitot: bool = False
 
     @property
     def continuous(self) -> bool:
@@ -153,10 +168,30 @@ def _bearing_deg(gamma_rad: float) -> float:
     return compass_deg_from_theta(gamma_rad)
 
 
+def tas_factor(sc: Scenario, alt_amsl_m: float | None = None) -> float:
+    """True airspeed flown / airspeed commanded at the circle altitude (ISA; ArduPilot SITL's
+    pitot artifact squares it, planner.loiter)."""
+    h = sc.convoy.ground_alt_m + sc.aircraft.altitude_m if alt_amsl_m is None else alt_amsl_m
+    k = eas2tas_isa(h)
+    return k * k if (sc.autopilot.sitl_pitot and sc.aircraft.autopilot == "ardupilot") else k
+
+
+def loiter_model_for(sc: Scenario, alt_amsl_m: float) -> LoiterModel:
+    """The flown-radius model of the scenario's autopilot at a loiter altitude (m AMSL)."""
+    au, ac = sc.autopilot, sc.aircraft
+    return loiter_model(ac.autopilot, alt_amsl_m=alt_amsl_m, airspeed_eas_mps=ac.airspeed_mps,
+                        lim_bank_deg=au.navl1_lim_bank_deg, l1_period_s=au.navl1_period_s,
+                        sitl_pitot=au.sitl_pitot, compensate=au.compensate_radius)
+
+
 def resolve_radii(sc: Scenario) -> tuple[float, float, float | None]:
-    """(R used, r, minimum R from speed and bank or None) for a scenario."""
+    """(R used, r, minimum R from speed and bank or None) for a scenario.
+
+    The minimum turn radius is the bank-limited one at the fastest TRUE airspeed at the circle
+    altitude plus the wind (R = V^2 / (g tan bank)): at altitude the same commanded airspeed is
+    flown faster (EAS2TAS), and the turn widens with it."""
     ac = sc.aircraft
-    v_fast = max(ac.airspeed_mps, ac.max_airspeed_mps or 0.0)
+    v_fast = max(ac.airspeed_mps, ac.max_airspeed_mps or 0.0) * tas_factor(sc)
     r_min = None
     if ac.max_bank_deg is not None:
         # Holding a ground circle needs the bank for the fastest groundspeed, V + W.
@@ -225,6 +260,17 @@ def make_plan(sc: Scenario) -> Plan:
     turn = DIRECTIONS[pl.direction]
     we, wn = wind_vector_mps(wi.speed_mps, wi.from_deg)
     warnings: list[str] = []
+    au = sc.autopilot
+    circle_amsl = sc.convoy.ground_alt_m + ac.altitude_m
+    model0 = loiter_model_for(sc, circle_amsl)
+    floor = model0.min_flown_m()
+    if floor > R + 1e-6 and ac.turn_radius_m is None:
+        # NAVL1_LIM_BANK: ArduPlane flies no loiter tighter than V^2/(g tan LIM_BANK) EAS2TAS^2
+        warnings.append(f"NAVL1_LIM_BANK {au.navl1_lim_bank_deg:g} deg: ArduPlane flies no circle tighter than "
+                        f"{floor:.1f} m at {circle_amsl:.0f} m AMSL; planned for that circle instead of "
+                        f"{R:.1f} m (set NAVL1_LIM_BANK = 0 on the vehicles to fly the tighter one)")
+        R = floor
+        r_min = max(r_min or 0.0, floor)
 
     # Where the circle centre sits, seen from the convoy (ENU angle gamma).
     lau_e, lau_n, _ = geo.geodetic2enu(sc.launch.lat_deg, sc.launch.lon_deg, sc.launch.alt_amsl_m,
@@ -291,6 +337,29 @@ def make_plan(sc: Scenario) -> Plan:
                         f"would cover only {100 * wind_report.blind_worst_covered_fraction:.1f}% if its "
                         f"chord fell downwind; this plan sizes N from the dwell times in this wind")
 
+    # The circle the autopilot flies: command the radius whose flown circle is R + offset; the
+    # offset keeps the model's uncertainty inside the coverage margin (lo..hi metres of R).
+    offset = 0.0
+    lo, hi = margin.delta_min_m, margin.delta_max_m
+    u = au.radius_uncertainty_m
+    if au.compensate_radius and not wide and lo is not None and hi is not None:
+        a, b = lo + u, hi - u
+        offset = min(max(0.0, a), b) if a <= b else 0.5 * (lo + hi)
+        offset = max(-u, min(u, offset))
+    store = store_whole_m if ac.autopilot == "ardupilot" else store_float_m
+    cmd0 = model0.command_for(R + offset, store)
+    flown0 = model0.flown_m(cmd0)
+    if ac.autopilot == "ardupilot":
+        widen = (f"ArduPlane flies it {flown0:.1f} m at {circle_amsl:.0f} m AMSL (EAS2TAS^2 "
+                 f"{model0.eas2tas ** 2:.3f}, L1 +{model0.settled_m(model0.aim_m(cmd0)) - model0.aim_m(cmd0):.1f} m)")
+        if not au.compensate_radius:
+            warnings.append(f"radius compensation off (autopilot.compensate_radius = false): loiters command "
+                            f"{cmd0:g} m and {widen}, {flown0 - R:+.1f} m from the planned {R:.1f} m")
+        elif r_min is not None and cmd0 < r_min - 1e-6:
+            warnings.append(f"loiters command {cmd0:g} m, below the {r_min:.1f} m turn radius at "
+                            f"max_bank_deg {ac.max_bank_deg:g}: {widen}, the planned {R:.1f} m"
+                            + (f" {offset:+.1f} m" if offset else ""))
+
     # Geodesy at the edge: ENU about the convoy (its ground) -> lat/lon.
     lat0, lon0, h0 = sc.convoy.lat_deg, sc.convoy.lon_deg, sc.convoy.ground_alt_m
     planes = []
@@ -299,6 +368,8 @@ def make_plan(sc: Scenario) -> Plan:
         elat, elon, _ = geo.enu2geodetic(s.entry_e_m, s.entry_n_m, 0.0, lat0, lon0, h0)
         amsl = h0 + ac.altitude_m + s.layer * pl.layer_spacing_m
         rel = amsl - sc.launch.alt_amsl_m
+        mod = loiter_model_for(sc, amsl)
+        cmd = mod.command_for(R + offset, store)
         planes.append(AircraftPlan(
             index=s.index, name=f"uav{s.index + 1}", sysid=sysid, autopilot=ac.autopilot,
             center_lat_deg=clat, center_lon_deg=clon, center_e_m=s.center_e_m, center_n_m=s.center_n_m,
@@ -306,7 +377,8 @@ def make_plan(sc: Scenario) -> Plan:
             entry_offset_s=s.entry_offset_s, entry_e_m=s.entry_e_m, entry_n_m=s.entry_n_m,
             entry_lat_deg=elat, entry_lon_deg=elon,
             entry_heading_deg=compass_deg_from_theta(s.entry_theta_rad),
-            layer=s.layer, altitude_amsl_m=amsl, dwell_s=s.dwell_s))
+            layer=s.layer, altitude_amsl_m=amsl, dwell_s=s.dwell_s,
+            commanded_radius_m=cmd, expected_flown_radius_m=mod.flown_m(cmd)))
     low = min(p.altitude_m for p in planes)
     if low <= 0:
         raise ScenarioError("aircraft.altitude_m", f"{ac.altitude_m:g} m above the convoy's ground puts the "
@@ -332,7 +404,10 @@ def make_plan(sc: Scenario) -> Plan:
         gap_s=pc.gap_s, handoff_margin_s=pl.handoff_margin_s, min_separation_m=pc.min_separation_m,
         radius_error_min_m=margin.delta_min_m, radius_error_max_m=margin.delta_max_m,
         radius_error_margin_min_m=margin_s.delta_min_m, radius_error_margin_max_m=margin_s.delta_max_m,
-        fleet=fs, wind=wind_report)
+        fleet=fs, wind=wind_report,
+        radius_compensated=au.compensate_radius, radius_target_offset_m=offset, radius_uncertainty_m=u,
+        loiter_eas2tas=model0.eas2tas, loiter_tas_mps=model0.tas_mps,
+        navl1_lim_bank_deg=au.navl1_lim_bank_deg, navl1_period_s=au.navl1_period_s, sitl_pitot=au.sitl_pitot)
 
 
 def _wind_report(sc: Scenario, r: float, R: float, gamma: float, we: float, wn: float, n_req: int) -> WindReport:

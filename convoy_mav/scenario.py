@@ -79,6 +79,19 @@ class PlanSpec:
 
 
 @dataclass(frozen=True)
+class AutopilotSpec:
+    """How the autopilot flies loiters (planner.loiter): the parameters that decide it, as the
+    vehicle has them (`dryrun --connect` reads them from the vehicles; `upload` checks them)."""
+
+    navl1_lim_bank_deg: float = 0.0      # ArduPlane NAVL1_LIM_BANK (0: radius scaled by EAS2TAS^2)
+    navl1_period_s: float = 17.0         # ArduPlane NAVL1_PERIOD (firmware default 17)
+    compensate_radius: bool = True       # command the radius whose flown circle is the plan's
+    radius_uncertainty_m: float = 3.0    # flown-radius model error allowed for (metres)
+    speed_uncertainty: float = 0.08      # true-airspeed error allowed for (fraction)
+    sitl_pitot: bool = False             # ArduPilot SITL's pitot artifact (TAS = EAS * EAS2TAS^2)
+
+
+@dataclass(frozen=True)
 class LaunchSpec:
     lat_deg: float
     lon_deg: float
@@ -100,6 +113,7 @@ class Scenario:
     plan: PlanSpec
     launch: LaunchSpec
     data: dict = field(compare=False, repr=False)   # the TOML as read
+    autopilot: AutopilotSpec = AutopilotSpec()
 
     def to_dict(self) -> dict:
         """The scenario as read (JSON-ready)."""
@@ -117,7 +131,7 @@ def _plain(v):
 
 
 _SCHEMA = {
-    "": {"name", "description", "convoy", "sensor", "aircraft", "wind", "plan", "launch"},
+    "": {"name", "description", "convoy", "sensor", "aircraft", "wind", "plan", "launch", "autopilot"},
     "convoy": {"lat_deg", "lon_deg", "ground_alt_m"},
     "sensor": {"radius_m", "fov_deg"},
     "aircraft": {"count", "airspeed_mps", "max_bank_deg", "turn_radius_m", "altitude_m", "autopilot",
@@ -126,6 +140,8 @@ _SCHEMA = {
     "plan": {"layout", "direction", "min_separation_m", "handoff_margin_s", "layer_spacing_m",
              "center_bearing_deg", "flown_radius_error_m"},
     "launch": {"lat_deg", "lon_deg", "alt_amsl_m", "heading_deg"},
+    "autopilot": {"navl1_lim_bank_deg", "navl1_period_s", "compensate_radius", "radius_uncertainty_m",
+                  "speed_uncertainty", "sitl_pitot"},
 }
 
 
@@ -356,6 +372,15 @@ def parse_scenario(data: dict, source: str = "<dict>") -> Scenario:
         center_bearing_deg=pl.number("center_bearing_deg", None, lo=0, hi=360, hi_open=True, what=" (compass degrees)"),
         flown_radius_error_m=err,
     )
+    au = _Section("autopilot", data.get("autopilot", {}))
+    autopilot_spec = AutopilotSpec(
+        navl1_lim_bank_deg=au.number("navl1_lim_bank_deg", 0.0, lo=0, hi=89, what=" (degrees; 0 = off)"),
+        navl1_period_s=au.number("navl1_period_s", 17.0, lo=1, hi=60, what=" (seconds)"),
+        compensate_radius=au.boolean("compensate_radius", True),
+        radius_uncertainty_m=au.number("radius_uncertainty_m", 3.0, lo=0, hi=100, what=" (metres)"),
+        speed_uncertainty=au.number("speed_uncertainty", 0.08, lo=0, hi=0.5, what=" (fraction of the airspeed)"),
+        sitl_pitot=au.boolean("sitl_pitot", False),
+    )
     return Scenario(top.string("name", Path(source).stem if source != "<dict>" else "scenario"),
                     top.string("description"), source, convoy, sensor, aircraft, wind, plan, launch,
-                    data)
+                    data, autopilot_spec)

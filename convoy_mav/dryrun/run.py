@@ -15,6 +15,7 @@ from __future__ import annotations
 import io
 import math
 import shutil
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TextIO
@@ -112,21 +113,29 @@ def run_dryrun(scenario_path: str | Path, out_dir: str | Path, options: DryRunOp
 
     options.check()
     src = Path(scenario_path)
+    replan = None
     if src.is_dir():
         read_plan_dir(src)               # a plan directory: refuse a broken one before anything starts
         def write_plan(plan_dir: Path) -> None:
             shutil.copytree(src, plan_dir, ignore=shutil.ignore_patterns("backups"))
     else:
-        plan = make_plan(load_scenario(src))
+        scenario = load_scenario(src)
+        plan = make_plan(scenario)
         def write_plan(plan_dir: Path) -> None:
             write_plan_dir(plan, plan_dir, timing=options.timing)
+
+        def replan(plan_dir: Path, facts: dict) -> None:
+            """Plan again with what the vehicles say (parameters, field elevation)."""
+            shutil.rmtree(plan_dir)
+            write_plan_dir(make_plan(scenario_with_vehicle_facts(scenario, facts)), plan_dir,
+                           timing=options.timing)
     result: dict = {}
 
     def build(tmp: Path) -> None:
         plan_dir = tmp / PLAN_SUBDIR
         write_plan(plan_dir)
         plan_doc, _missions = read_plan_dir(plan_dir)
-        result.update(_fly(tmp, plan_dir, plan_doc, options, log=log, status=status))
+        result.update(_fly(tmp, plan_dir, plan_doc, options, log=log, status=status, replan=replan))
 
     try:
         atomic_replace_dir(out_dir, build)
@@ -147,7 +156,51 @@ def _fleet_shape(plan_doc: dict) -> tuple[str, list[int]]:
     return next(iter(autopilots)), sysids
 
 
-def _fly(tmp: Path, plan_dir: Path, plan_doc: dict, options: DryRunOptions, *, log, status) -> dict:
+def scenario_with_vehicle_facts(scenario, facts: dict):
+    """The scenario with the loiter-deciding values the vehicles reported (link.vehicle_params):
+    NAVL1_LIM_BANK, NAVL1_PERIOD, SITL pitot, home altitude. The vehicles must agree."""
+    import dataclasses
+
+    vals = [f for f in facts.values() if f.autopilot == "ardupilot"]
+    if not vals:
+        return scenario
+    for key in ("navl1_lim_bank_deg", "navl1_period_s", "sitl_pitot"):
+        seen = {getattr(f, key) for f in vals}
+        if len(seen) > 1:
+            raise PlanError(f"vehicles disagree on {key}: {sorted(map(str, seen))}; one plan needs one value "
+                            "(set the parameter alike on every aircraft)")
+    f0 = vals[0]
+    au = dataclasses.replace(scenario.autopilot, navl1_lim_bank_deg=f0.navl1_lim_bank_deg,
+                             navl1_period_s=f0.navl1_period_s, sitl_pitot=f0.sitl_pitot)
+    sc = dataclasses.replace(scenario, autopilot=au)
+    homes = [f.home_alt_amsl_m for f in vals if f.home_alt_amsl_m is not None]
+    if homes and abs(sum(homes) / len(homes) - scenario.launch.alt_amsl_m) > 10.0:
+        sc = dataclasses.replace(sc, launch=dataclasses.replace(sc.launch, alt_amsl_m=sum(homes) / len(homes)))
+    return sc
+
+
+def _read_facts(endpoints: list[str], plan_doc: dict, timeout_s: float) -> dict:
+    """Each plan aircraft's loiter facts (link.vehicle_params), asking for HOME_POSITION first."""
+    from convoy_mav.link.connection import GroundStation
+    from convoy_mav.link.ready import MSG_ID_HOME_POSITION, MAV_CMD_REQUEST_MESSAGE
+    from convoy_mav.link.vehicle_params import loiter_facts
+
+    sysids = {a["name"]: (int(a["sysid"]), a.get("autopilot", "ardupilot")) for a in plan_doc["aircraft"]}
+    with GroundStation(endpoints) as gs:
+        found = gs.require([s for s, _ in sysids.values()], timeout_s=timeout_s)
+        deadline = time.monotonic() + timeout_s
+        for name, (sid, _ap) in sysids.items():
+            link, info = found[sid]
+            while link.latest(sid, "HOME_POSITION") is None and time.monotonic() < deadline:
+                link.send(lambda mav, sid=sid, c=info.compid: mav.command_long_send(
+                    sid, c, MAV_CMD_REQUEST_MESSAGE, 0, MSG_ID_HOME_POSITION, 0, 0, 0, 0, 0, 0))
+                time.sleep(0.2)
+        return {name: loiter_facts(name, found[sid][0], sid, found[sid][1].compid, ap)
+                for name, (sid, ap) in sysids.items()}
+
+
+def _fly(tmp: Path, plan_dir: Path, plan_doc: dict, options: DryRunOptions, *, log, status,
+         replan=None) -> dict:
     """Upload, start, fly and measure the plan in `plan_dir`; write the report into `tmp`."""
     from convoy_mav.sim.fleet import Fleet
 
@@ -160,7 +213,7 @@ def _fly(tmp: Path, plan_dir: Path, plan_doc: dict, options: DryRunOptions, *, l
         f"on {where}, {options.start} start")
     if options.connect:
         return _fly_on(tmp, plan_dir, plan_doc, list(options.connect), window, options, "connected",
-                       log=log, status=status)
+                       log=log, status=status, replan=replan)
     wind = plan_doc.get("wind") or {}
     acs = plan_doc["aircraft"]
     with Fleet(count=len(sysids), autopilot=autopilot, sysid_base=sysids[0],
@@ -172,11 +225,12 @@ def _fly(tmp: Path, plan_dir: Path, plan_doc: dict, options: DryRunOptions, *, l
                params=dict(options.sim_params) or None,
                # lined up for take-off as the plan says, as the ground crew would
                headings_deg=[float(a.get("takeoff_heading_deg") or 0.0) for a in acs]) as fleet:
-        return _fly_on(tmp, plan_dir, plan_doc, fleet.endpoints, window, options, "fake", log=log, status=status)
+        return _fly_on(tmp, plan_dir, plan_doc, fleet.endpoints, window, options, "fake", log=log, status=status,
+                       replan=replan)
 
 
 def _fly_on(tmp: Path, plan_dir: Path, plan_doc: dict, endpoints: list[str], window, options: DryRunOptions,
-            vehicles: str, *, log, status) -> dict:
+            vehicles: str, *, log, status, replan=None) -> dict:
     from convoy_mav.dryrun.recorder import TelemetryRecorder
     from convoy_mav.dryrun.report import analyse, flown_lap_s, write_report
     from convoy_mav.formats.tlog import read_tlog
@@ -188,6 +242,23 @@ def _fly_on(tmp: Path, plan_dir: Path, plan_doc: dict, endpoints: list[str], win
              "keep_phase": options.keep_phase_effective}
     if options.connect:
         flown["ready"] = _wait_connected_ready(endpoints, plan_doc, options, log)
+    # plan for the circle these vehicles will fly: their loiter parameters and field elevation
+    from convoy_mav.export import read_plan_dir
+    from convoy_mav.link.vehicle_params import mismatches
+
+    facts = _read_facts(endpoints, plan_doc, min(30.0, options.ready_timeout_s))
+    flown["vehicle_params"] = {n: f.as_dict() for n, f in facts.items()}
+    differ = sorted({m for f in facts.values() for m in mismatches(plan_doc, f)})
+    if differ:
+        if replan is None:
+            log("vehicles differ from the plan directory's assumptions (flown as it is): " + "; ".join(differ))
+        else:
+            log("planned again with what the vehicles say: " + "; ".join(differ))
+            replan(plan_dir, facts)
+            plan_doc, _m = read_plan_dir(plan_dir)
+            window = _window(plan_doc, options.laps, options.settle_laps)
+            t_from, t_to = window
+        flown["plan_vs_vehicles"] = differ
     up = upload_fleet(plan_dir, endpoints, backend=options.backend, progress=False, out=io.StringIO())
     log(up.table())
     if not up.ok:

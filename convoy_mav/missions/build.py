@@ -23,7 +23,9 @@ from convoy_mav.errors import MissionError
 from convoy_mav.geo import geodetic2enu
 from convoy_mav.missions import timeline as tl
 from convoy_mav.missions.items import MissionItem
+from convoy_mav.planner.loiter import LoiterModel, eas2tas_isa, loiter_model
 from convoy_mav.planner.wind import wind_vector_mps
+from convoy_mav.scenario import AutopilotSpec
 
 TIMINGS = ("mission", "release")
 
@@ -64,13 +66,6 @@ def min_turn_radius_m(plan) -> float:
     return float(given) if given else float(plan.turn_radius_m)
 
 
-def eas2tas_isa(alt_amsl_m: float) -> float:
-    """True / equivalent airspeed in the ISA troposphere: sqrt(rho0 / rho), with
-    rho/rho0 = (T/T0)^(g/(L R) - 1), T = T0 - L h, T0 = 288.15 K, L = 0.0065 K/m."""
-    t = 288.15 - 0.0065 * max(0.0, min(alt_amsl_m, 11000.0))
-    return math.sqrt((288.15 / t) ** 4.2558797)
-
-
 def eas2tas_at(alt_amsl_m: float, air_temp_c: float) -> float:
     """True / equivalent airspeed in air of ISA pressure at alt_amsl_m but temperature air_temp_c:
     sqrt(rho0 / rho), rho = p / (R T), p = 101325 (1 - 2.25577e-5 h)^5.25588 Pa."""
@@ -87,14 +82,29 @@ def _launch_heading_deg(plan) -> float | None:
     return None if h is None else float(h) % 360.0
 
 
+def _loiter_model(plan, k_tas: float, k_isa: float) -> LoiterModel:
+    """The plan's flown-radius model (planner.loiter) at the flight altitude, flown at k_tas * EAS."""
+    sc = plan.scenario
+    au = getattr(sc, "autopilot", None) or AutopilotSpec()
+    v = float(plan.aircraft[0].airspeed_mps)
+    return loiter_model(plan.aircraft[0].autopilot, alt_amsl_m=0.0, airspeed_eas_mps=v,
+                        lim_bank_deg=getattr(plan, "navl1_lim_bank_deg", au.navl1_lim_bank_deg),
+                        l1_period_s=getattr(plan, "navl1_period_s", au.navl1_period_s),
+                        compensate=getattr(plan, "radius_compensated", au.compensate_radius)
+                        ).at(eas2tas=k_isa, tas_mps=v * k_tas)
+
+
 def options_from_plan(plan, *, air_temp_c: float | None = None, **overrides) -> tl.Options:
     """Builder options from the plan's scenario (wind, separation, takeoff), the true-airspeed
     factor at the flight altitude (ISA, or ISA pressure at air_temp_c when the temperature is
-    known) and ArduPlane's loiter widening (its own ISA estimate squared); then overrides."""
+    known; squared for ArduPilot SITL's pitot, autopilot.sitl_pitot) and the flown-radius model
+    (planner.loiter: ArduPlane's EAS2TAS^2 widening and L1 settling); then overrides."""
     sc = plan.scenario
     alt_amsl = plan.launch_alt_amsl_m + max(ap.altitude_m for ap in plan.aircraft)
     k_isa = eas2tas_isa(alt_amsl)
     k = k_isa if air_temp_c is None else eas2tas_at(alt_amsl, air_temp_c)
+    if getattr(plan, "sitl_pitot", False) and plan.aircraft[0].autopilot == "ardupilot":
+        k = k * k_isa
     we, wn = wind_vector_mps(float(_get(sc, "wind.speed_mps", 0.0)), float(_get(sc, "wind.from_deg", 0.0)))
     kw = dict(
         takeoff=bool(_get(sc, "aircraft.takeoff", True)),
@@ -105,6 +115,8 @@ def options_from_plan(plan, *, air_temp_c: float | None = None, **overrides) -> 
         eas2tas=k,
         ardupilot_radius_scale=k_isa * k_isa,
         launch_heading_deg=_launch_heading_deg(plan),
+        loiter=_loiter_model(plan, k, k_isa),
+        launch_alt_amsl_m=float(plan.launch_alt_amsl_m),
     )
     kw.update(overrides)
     return tl.Options(**kw)
@@ -173,15 +185,30 @@ def _flight_at(plan, ap, opts: tl.Options, t_join: float, transit_alt: float,
                            f"aircraft's turn radius {opts.turn_radius_m:.1f} m; expected >= it")
     scale = opts.ardupilot_radius_scale if ap.autopilot == "ardupilot" else 1.0
     opts = replace(opts, radius_scale=scale)
+    if opts.loiter is not None and opts.loiter.autopilot != ap.autopilot:
+        opts = replace(opts, loiter=replace(opts.loiter, autopilot=ap.autopilot))
     if ap.autopilot == "px4" and opts.launch_turn_roll_deg == tl.Options.launch_turn_roll_deg:
         opts = replace(opts, launch_turn_roll_deg=PX4_ROLL_LIMIT_DEG)
     return tl.plan_flight(index=ap.index, name=ap.name, launch=_launch_enu(plan),
                           circle_center=(ap.center_e_m, ap.center_n_m),
-                          circle_radius_m=_dialect(ap).commanded_radius_m(ap.radius_m),
+                          circle_radius_m=_circle_cmd_m(ap),
                           direction=_sign(ap.direction), airspeed_mps=ap.airspeed_mps,
                           phase_rad=ap.phase_rad, circle_alt_m=ap.altitude_m,
                           transit_alt_m=transit_alt, t_join_s=t_join, r_m=plan.sensor_radius_m,
                           opts=opts, entries_after_s=entries_after_s)
+
+
+def _circle_cmd_m(ap) -> float:
+    """The protection loiter's commanded radius: the plan's (flown-radius model), or for a plan
+    without one the planned radius as the dialect stores it."""
+    c = float(getattr(ap, "commanded_radius_m", 0.0) or 0.0)
+    return c if c > 0 else _dialect(ap).commanded_radius_m(ap.radius_m)
+
+
+def _circle_flown_m(ap, opts: tl.Options, cmd: float) -> float:
+    if opts.loiter is not None:
+        return tl.loiter_at(opts, ap.autopilot, ap.altitude_m).flown_m(cmd)
+    return cmd * (opts.ardupilot_radius_scale if ap.autopilot == "ardupilot" else 1.0)
 
 
 def flown_slots(plan, opts: tl.Options) -> tuple[list[float], float]:
@@ -191,8 +218,7 @@ def flown_slots(plan, opts: tl.Options) -> tuple[list[float], float]:
     wind = (opts.wind_e_mps, opts.wind_n_mps)
     offs, laps = [], []
     for ap in plan.aircraft:
-        scale = opts.ardupilot_radius_scale if ap.autopilot == "ardupilot" else 1.0
-        tr = tl.circle_track((ap.center_e_m, ap.center_n_m), _dialect(ap).commanded_radius_m(ap.radius_m) * scale,
+        tr = tl.circle_track((ap.center_e_m, ap.center_n_m), _circle_flown_m(ap, opts, _circle_cmd_m(ap)),
                              _sign(ap.direction), ap.airspeed_mps * opts.eas2tas, wind)
         e = tl.first_entries(tr, ap.phase_rad, 0.0, plan.sensor_radius_m, 1)
         offs.append(e[0] if e else 0.0)

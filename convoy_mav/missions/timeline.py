@@ -59,12 +59,13 @@ Frame: ENU metres about the convoy, angles CCW from east (radians); times in sec
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import lru_cache
 
 import numpy as np
 
 from convoy_mav.errors import MissionError
+from convoy_mav.planner.loiter import LoiterModel, eas2tas_isa, store_loiter_turns_m
 from convoy_mav.planner.wind import TWO_PI, CircleTrack, groundspeed_mps
 
 # ArduPlane's exit window (verify_loiter_heading): course within 10 deg of the bearing to the
@@ -119,6 +120,11 @@ class Options:
     # instead of commanded * radius_scale. Off by default: flown by the simulated ArduPlane it
     # moved the relative entry errors by only 0.1-0.3 s (better in still air, worse in wind).
     loiter_settles: bool = False
+    # The flown-radius model (planner.loiter) at the flight altitude; given, every loiter is timed
+    # at the radius it predicts (staging radius commanded through it when it compensates) and
+    # radius_scale / loiter_settles are not used. None: the older scale-only timing.
+    loiter: LoiterModel | None = None
+    launch_alt_amsl_m: float = 0.0       # home's altitude above sea level (loiter altitudes)
     l1_period_s: float = 15.0            # NAVL1_PERIOD of ArduPilot SITL's plane.parm (firmware 17)
     l1_damping: float = 0.75             # NAVL1_DAMPING default
     roll_tau_s: float = 0.5              # RLL2SRV_TCONST default
@@ -400,6 +406,14 @@ def _climbout(launch: tuple[float, float], heading_deg: float, opts: Options, V:
     return dict(TK=TK, t_to=t_to, A=A, t_arr=t_arr, d_line=d_line, turn_rad=delta)
 
 
+def loiter_at(opts: Options, autopilot: str, alt_rel_m: float) -> LoiterModel:
+    """opts.loiter at a loiter altitude (metres above home): the autopilot's EAS2TAS there."""
+    m = opts.loiter
+    if m.autopilot != autopilot:
+        m = replace(m, autopilot=autopilot)
+    return m.at(eas2tas=eas2tas_isa(opts.launch_alt_amsl_m + alt_rel_m), tas_mps=m.tas_mps)
+
+
 def plan_flight(*, index: int, name: str, launch: tuple[float, float], circle_center: tuple[float, float],
                 circle_radius_m: float, direction: int, airspeed_mps: float, phase_rad: float,
                 circle_alt_m: float, transit_alt_m: float, t_join_s: float, r_m: float,
@@ -418,6 +432,8 @@ def plan_flight(*, index: int, name: str, launch: tuple[float, float], circle_ce
     V = airspeed_mps * opts.eas2tas
     circle_cmd = circle_radius_m
     circle_radius_m = circle_cmd * opts.radius_scale
+    if opts.loiter is not None:
+        circle_radius_m = loiter_at(opts, opts.loiter.autopilot, circle_alt_m).flown_m(circle_cmd)
     track = circle_track(tuple(circle_center), circle_radius_m, direction, V, wind)
     phi_j = track.angle_after(phase_rad, t_join_s)        # the slot's angle at t_J
     J = track.point(phi_j)
@@ -425,10 +441,19 @@ def plan_flight(*, index: int, name: str, launch: tuple[float, float], circle_ce
     nx, ny = _left_normal(tx, ty)
     if direction < 0:
         nx, ny = -nx, -ny                                  # centre side of a CW turn is the right
-    R_s_cmd = representable_staging_radius_m(max(circle_cmd, opts.turn_radius_m))
-    R_s = R_s_cmd * opts.radius_scale
-    if opts.loiter_settles:
-        R_s = settled_loiter_radius_m(R_s, V, opts)
+    if opts.loiter is not None:
+        ms = loiter_at(opts, opts.loiter.autopilot, transit_alt_m)
+        if ms.compensate:
+            # the staging circle flown as wide as the protection circle (at least the turn radius)
+            R_s_cmd = ms.command_for(max(circle_radius_m, opts.turn_radius_m), store_loiter_turns_m)
+        else:
+            R_s_cmd = representable_staging_radius_m(max(circle_cmd, opts.turn_radius_m))
+        R_s = ms.flown_m(R_s_cmd)
+    else:
+        R_s_cmd = representable_staging_radius_m(max(circle_cmd, opts.turn_radius_m))
+        R_s = R_s_cmd * opts.radius_scale
+        if opts.loiter_settles:
+            R_s = settled_loiter_radius_m(R_s, V, opts)
     staging_track0 = CircleTrack(0.0, 0.0, R_s, direction, V, *wind)
     lap_s = staging_track0.lap_s
     to_t = opts.takeoff_alt_m / opts.climb_rate_mps if opts.takeoff else 0.0
