@@ -133,8 +133,9 @@ class Plan:
     loiter_eas2tas: float = 1.0           # autopilot EAS2TAS at the circle altitude (ISA)
     loiter_tas_mps: float = 0.0           # true airspeed flown on the circle
     navl1_lim_bank_deg: float = 0.0       # the vehicle parameters the model used
-    navl1_period_s: float = 17.0
+    navl1_period_s: float = 15.0
     sitl_pitot: bool = False
+    loiter_note: str = ""                 # commanded vs expected-flown radius, said in `plan`
 
     @property
     def continuous(self) -> bool:
@@ -355,10 +356,14 @@ def make_plan(sc: Scenario) -> Plan:
         if not au.compensate_radius:
             warnings.append(f"radius compensation off (autopilot.compensate_radius = false): loiters command "
                             f"{cmd0:g} m and {widen}, {flown0 - R:+.1f} m from the planned {R:.1f} m")
-        elif r_min is not None and cmd0 < r_min - 1e-6:
-            warnings.append(f"loiters command {cmd0:g} m, below the {r_min:.1f} m turn radius at "
-                            f"max_bank_deg {ac.max_bank_deg:g}: {widen}, the planned {R:.1f} m"
-                            + (f" {offset:+.1f} m" if offset else ""))
+    note = ""
+    if ac.autopilot == "ardupilot" and au.compensate_radius:
+        below = (f", below the {r_min:.1f} m turn radius at max_bank_deg {ac.max_bank_deg:g}: it is not "
+                 f"flown as commanded," if r_min is not None and cmd0 < r_min - 1e-6 else "")
+        note = (f"loiters command {cmd0:g} m{below} {widen}; planned {R:.1f} m"
+                + (f" {offset:+.1f} m (inside the coverage margin with +-{u:g} m of model error)" if offset else ""))
+    elif ac.autopilot != "ardupilot":
+        note = f"loiters command {cmd0:g} m; PX4 flies the commanded circle (planned {R:.1f} m)"
 
     # Geodesy at the edge: ENU about the convoy (its ground) -> lat/lon.
     lat0, lon0, h0 = sc.convoy.lat_deg, sc.convoy.lon_deg, sc.convoy.ground_alt_m
@@ -407,7 +412,8 @@ def make_plan(sc: Scenario) -> Plan:
         fleet=fs, wind=wind_report,
         radius_compensated=au.compensate_radius, radius_target_offset_m=offset, radius_uncertainty_m=u,
         loiter_eas2tas=model0.eas2tas, loiter_tas_mps=model0.tas_mps,
-        navl1_lim_bank_deg=au.navl1_lim_bank_deg, navl1_period_s=au.navl1_period_s, sitl_pitot=au.sitl_pitot)
+        navl1_lim_bank_deg=au.navl1_lim_bank_deg, navl1_period_s=au.navl1_period_s, sitl_pitot=au.sitl_pitot,
+        loiter_note=note)
 
 
 def _wind_report(sc: Scenario, r: float, R: float, gamma: float, we: float, wn: float, n_req: int) -> WindReport:

@@ -84,7 +84,9 @@ class AutopilotSpec:
     vehicle has them (`dryrun --connect` reads them from the vehicles; `upload` checks them)."""
 
     navl1_lim_bank_deg: float = 0.0      # ArduPlane NAVL1_LIM_BANK (0: radius scaled by EAS2TAS^2)
-    navl1_period_s: float = 17.0         # ArduPlane NAVL1_PERIOD (firmware default 17)
+    # ArduPlane NAVL1_PERIOD: 15 as in ArduPilot SITL's plane.parm, the fake vehicles and the
+    # logged aircraft (shared/data/arduplane); the firmware default is 17 (upload checks it)
+    navl1_period_s: float = 15.0
     compensate_radius: bool = True       # command the radius whose flown circle is the plan's
     radius_uncertainty_m: float = 3.0    # flown-radius model error allowed for (metres)
     speed_uncertainty: float = 0.08      # true-airspeed error allowed for (fraction)
@@ -375,7 +377,7 @@ def parse_scenario(data: dict, source: str = "<dict>") -> Scenario:
     au = _Section("autopilot", data.get("autopilot", {}))
     autopilot_spec = AutopilotSpec(
         navl1_lim_bank_deg=au.number("navl1_lim_bank_deg", 0.0, lo=0, hi=89, what=" (degrees; 0 = off)"),
-        navl1_period_s=au.number("navl1_period_s", 17.0, lo=1, hi=60, what=" (seconds)"),
+        navl1_period_s=au.number("navl1_period_s", 15.0, lo=1, hi=60, what=" (seconds)"),
         compensate_radius=au.boolean("compensate_radius", True),
         radius_uncertainty_m=au.number("radius_uncertainty_m", 3.0, lo=0, hi=100, what=" (metres)"),
         speed_uncertainty=au.number("speed_uncertainty", 0.08, lo=0, hi=0.5, what=" (fraction of the airspeed)"),

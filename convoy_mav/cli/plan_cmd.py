@@ -8,6 +8,8 @@ import math
 import sys
 from pathlib import Path
 
+from convoy_mav.plan import tas_factor
+
 NAME = "plan"
 HELP = "compute the loiter circles, fleet size and timing for a scenario"
 ORDER = 10
@@ -48,7 +50,8 @@ def format_plan(plan) -> str:
         f"sensor     r = {plan.sensor_radius_m:.1f} m" + (
             f"  (nadir FOV {sc.sensor.fov_deg:g} deg at {sc.aircraft.altitude_m:g} m)" if sc.sensor.fov_deg else ""),
         f"turn       R = {plan.turn_radius_m:.1f} m  (minimum {plan.min_turn_radius_m:.1f} m for groundspeed "
-        f"{max(sc.aircraft.airspeed_mps, sc.aircraft.max_airspeed_mps or 0) + sc.wind.speed_mps:g} m/s"
+        f"{max(sc.aircraft.airspeed_mps, sc.aircraft.max_airspeed_mps or 0) * tas_factor(sc) + sc.wind.speed_mps:.1f} m/s"
+        f" (true airspeed at {sc.convoy.ground_alt_m + sc.aircraft.altitude_m:.0f} m AMSL + wind)"
         + (f" at {sc.aircraft.max_bank_deg:g} deg bank" if sc.aircraft.max_bank_deg else "")
         + f" + {sc.aircraft.tracking_margin_m:g} m margin)",
         f"fleet      N = {plan.n_required} required, {plan.n_aircraft} planned  "
@@ -68,6 +71,8 @@ def format_plan(plan) -> str:
                         if plan.handoff_margin_s and plan.radius_error_margin_min_m is not None else ""))
     else:
         lines.append("radius     not continuous even at the commanded radius")
+    if plan.loiter_note:
+        lines.append(f"loiter     {plan.loiter_note}")
     if plan.n_aircraft > 1:
         lines.append(f"separation {plan.min_separation_m:.1f} m closest approach between aircraft "
                      f"(asked >= {sc.plan.min_separation_m:g} m)")

@@ -30,6 +30,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--only", metavar="NAME[,NAME...]",
                    help="upload and verify only these aircraft (e.g. after one was swapped or reset); "
                         "the others are not contacted, need not be on line, and keep their missions")
+    p.add_argument("--no-param-check", action="store_true",
+                   help="upload even if an ArduPlane's NAVL1_LIM_BANK / NAVL1_PERIOD / field elevation is not what "
+                   "the plan assumed (its circle will then not be the planned one)")
     p.add_argument("--home-timeout", type=float, default=60.0, metavar="S",
                    help="seconds to wait for a vehicle that has no home position yet (just powered "
                         "on, no GPS fix), and for a NO_SPACE it answers right after boot (default 60)")
@@ -61,7 +64,8 @@ def run(args: argparse.Namespace) -> int:
     report = upload_fleet(args.plan_dir, args.connect, backend=args.backend, sysid_map=parse_map(args.map),
                           signing_key=key, home_max_distance_m=args.max_home_distance,
                           dry_run=args.dry_run, attempts=args.attempts, discover_timeout_s=args.timeout,
-                          only=only, home_timeout_s=args.home_timeout)
+                          only=only, home_timeout_s=args.home_timeout,
+                          check_params=not args.no_param_check)
     print(report.table())
     if only is not None:
         n_all = len(report.outcomes)

@@ -259,7 +259,9 @@ def _fly_on(tmp: Path, plan_dir: Path, plan_doc: dict, endpoints: list[str], win
             window = _window(plan_doc, options.laps, options.settle_laps)
             t_from, t_to = window
         flown["plan_vs_vehicles"] = differ
-    up = upload_fleet(plan_dir, endpoints, backend=options.backend, progress=False, out=io.StringIO())
+    # the vehicles' loiter facts were read above (and planned for, or said); not again
+    up = upload_fleet(plan_dir, endpoints, backend=options.backend, progress=False, out=io.StringIO(),
+                      check_params=False)
     log(up.table())
     if not up.ok:
         rep, _ = analyse(plan_doc, upload=up, start=None, tracks={}, window=window, options=options, epoch_s=0.0)

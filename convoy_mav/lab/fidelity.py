@@ -36,7 +36,8 @@ def summarise(rep: dict) -> dict:
             "passed": bool(rep.get("passed")), "failures": rep.get("failures", [])[:3]}
 
 
-def run_cell(cell, runs=RUNS, speedup: float = 10.0, log=print) -> dict[str, dict]:
+def run_cell(cell, runs=RUNS, speedup: float = 10.0, log=print, compensate: bool = True,
+             sim_params: dict | None = None) -> dict[str, dict]:
     from convoy_mav.dryrun.run import DryRunOptions, run_dryrun
     from convoy_mav.lab.arduplane import SITL_LIKE_PARAMS
     from convoy_mav.lab.scenarios import cell_toml
@@ -48,7 +49,7 @@ def run_cell(cell, runs=RUNS, speedup: float = 10.0, log=print) -> dict[str, dic
     quiet = lambda *a, **k: None  # noqa: E731
     with tempfile.TemporaryDirectory(prefix="convoy-mav-fidelity-") as tmp:
         sc = Path(tmp) / f"{cell.name}.toml"
-        sc.write_text(cell_toml(cell))
+        sc.write_text(cell_toml(cell, compensate=compensate))
         plan = make_plan(load_scenario(sc))
         for run in runs:
             where, start = run.split()
@@ -60,11 +61,14 @@ def run_cell(cell, runs=RUNS, speedup: float = 10.0, log=print) -> dict[str, dic
                                          DryRunOptions(connect=tuple(fleet.endpoints), start=start), log=quiet)
                 else:       # like with like: the fake flies the SITL's artifact and parameters
                     rep = run_dryrun(sc, Path(tmp) / run.replace(" ", "-"),
-                                     DryRunOptions(start=start, sim_params=dict(SITL_LIKE_PARAMS)), log=quiet)
-                out[run] = summarise(rep)
+                                     DryRunOptions(start=start, sim_params={**SITL_LIKE_PARAMS, **(sim_params or {})}),
+                                     log=quiet)
+                out[run + ("" if compensate else ", comp off")] = summarise(rep)
             except Exception as exc:      # a benchmark row, not a crash: say what failed
-                out[run] = {"error": f"{type(exc).__name__}: {exc}"}
-            log(f"{cell.name:28s} {run:15s} {_cell_text(out[run])}  ({time.monotonic() - t:.0f} s)")
+                out[run + ("" if compensate else ", comp off")] = {"error": f"{type(exc).__name__}: {exc}"}
+            key = run + ("" if compensate else ", comp off")
+            out.setdefault(key, {"error": "not flown"})
+            log(f"{cell.name:28s} {key:25s} {_cell_text(out[key])}  ({time.monotonic() - t:.0f} s)")
     return out
 
 
@@ -78,8 +82,10 @@ def _cell_text(s: dict) -> str:
             f"entry err {'-' if e is None else f'{e:.2f}'} s")
 
 
-def table(results: dict[str, dict[str, dict]], runs=RUNS) -> str:
+def table(results: dict[str, dict[str, dict]], runs=None) -> str:
     """Markdown table: one row per cell, coverage % / longest gap s / flown radius m / worst entry error s."""
+    if runs is None:   # every run any cell has, in first-seen order
+        runs = tuple(dict.fromkeys(k for row in results.values() for k in row))
     head = "| cell | planned R m | " + " | ".join(f"{r}: cover %, gap s, R m, entry err s" for r in runs) + " |"
     lines = [head, "|" + "---|" * (2 + len(runs))]
     for name, row in results.items():
@@ -107,8 +113,14 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m convoy_mav.lab.fidelity", description=__doc__.split("\n\n")[0])
     ap.add_argument("--fake-only", action="store_true", help="only the fake-vehicle columns (no SITL)")
     ap.add_argument("--cell", action="append", help="run only this cell (name as printed); repeatable")
+    ap.add_argument("--run", action="append", choices=RUNS, help="fly only this run of each cell; repeatable")
     ap.add_argument("--speedup", type=float, default=10.0, help="SITL speed-up (default 10)")
     ap.add_argument("--json", metavar="FILE", help="also write the figures here")
+    ap.add_argument("--compensation", choices=("on", "off"), default="on",
+                    help="flown-radius compensation of the plans (scenario [autopilot] compensate_radius); "
+                    "off: the runs are named '..., comp off'")
+    ap.add_argument("--sim-param", action="append", default=[], metavar="NAME=VALUE",
+                    help="extra fake-vehicle parameter (e.g. SIM_ARSPD_ERR=0.08); repeatable")
     ap.add_argument("--table-from", nargs="+", metavar="FILE",
                     help="print the table of saved --json figures instead of flying (later files add or "
                     "replace runs, e.g. the fake columns of a later run)")
@@ -125,6 +137,8 @@ def main(argv: list[str] | None = None) -> int:
         print(table(results))
         return 0
     runs = tuple(r for r in RUNS if r.startswith("fake")) if args.fake_only else RUNS
+    if args.run:
+        runs = tuple(r for r in runs if r in args.run)
     cells = [c for c in MATRIX if not args.cell or c.name in args.cell]
     binary = None
     if not args.fake_only:
@@ -138,11 +152,12 @@ def main(argv: list[str] | None = None) -> int:
         enter_private_netns()
     results = {}
     for c in cells:
-        results[c.name] = run_cell(c, runs, args.speedup)
+        extra = {kv.split("=", 1)[0]: float(kv.split("=", 1)[1]) for kv in args.sim_param}
+        results[c.name] = run_cell(c, runs, args.speedup, compensate=args.compensation == "on", sim_params=extra)
     print()
     print(f"fidelity benchmark, {time.strftime('%Y-%m-%d')}"
           + (f", ArduPilot {binary.commit() or 'unknown commit'}" if binary else ""))
-    print(table(results, runs))
+    print(table(results))
     if args.json:
         Path(args.json).write_text(json.dumps({"date": time.strftime("%Y-%m-%d"),
                                                "ardupilot_commit": binary.commit() if binary else None,

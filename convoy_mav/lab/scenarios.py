@@ -36,8 +36,12 @@ MATRIX = tuple(Cell(f, s, w) for f in (0.0, 1000.0, 2500.0) for s in (0.02, 0.15
 
 def scenario_toml(name: str, *, field_m: float, sensor_radius_m: float, count: int = N_AIRCRAFT,
                   wind_mps: float = 0.0, wind_from_deg: float = 270.0, airspeed_mps: float = 22.0,
-                  description: str = "") -> str:
+                  description: str = "", compensate: bool = True) -> str:
     wind = f"\n[wind]\nspeed_mps = {wind_mps:g}\nfrom_deg = {wind_from_deg:g}\n" if wind_mps else ""
+    # what ArduPilot's SITL is (plane.parm NAVL1_PERIOD 15; its pitot artifact), so that the dry
+    # run's read-back of the vehicles finds the plan's assumptions true and keeps this r
+    autopilot = (f"\n[autopilot]\nnavl1_period_s = 15\nsitl_pitot = true\n"
+                 f"compensate_radius = {'true' if compensate else 'false'}\n")
     return f'''# written by convoy_mav.lab.scenarios
 name = "{name}"
 description = "{description or name}"
@@ -72,10 +76,10 @@ layout = "shared"
 direction = "ccw"
 min_separation_m = 50.0
 handoff_margin_s = 0.0
-{wind}'''
+{wind}{autopilot}'''
 
 
-def cell_toml(cell: Cell) -> str:
+def cell_toml(cell: Cell, compensate: bool = True) -> str:
     """The matrix cell's scenario: r chosen so the plan's slack is the cell's (N = N_AIRCRAFT)."""
     from convoy_mav.plan import make_plan
     import tomllib
@@ -85,7 +89,7 @@ def cell_toml(cell: Cell) -> str:
     def plan_for(r: float):
         return make_plan(parse_scenario(tomllib.loads(scenario_toml(
             cell.name, field_m=cell.field_m, sensor_radius_m=r, wind_mps=cell.wind_mps,
-            wind_from_deg=cell.wind_from_deg))))
+            wind_from_deg=cell.wind_from_deg, compensate=compensate))))
 
     R = plan_for(50.0).turn_radius_m
     # still air: N dwell / lap = N asin(r/R) / pi (eq. 23, 24)
@@ -97,7 +101,7 @@ def cell_toml(cell: Cell) -> str:
             break
         r *= 1.0 + 0.5 * (cell.slack - got) / max(1.0 + got, 0.1)
     return scenario_toml(cell.name, field_m=cell.field_m, sensor_radius_m=r, wind_mps=cell.wind_mps,
-                         wind_from_deg=cell.wind_from_deg,
+                         wind_from_deg=cell.wind_from_deg, compensate=compensate,
                          description=f"fidelity matrix: field {cell.field_m:g} m, slack {cell.slack:.0%}, "
                                      f"wind {cell.wind_mps:g} m/s")
 

@@ -18,7 +18,7 @@ from convoy_mav.errors import LinkError
 from convoy_mav.link.connection import (GCS_COMPID, GCS_SYSID, MAV_AUTOPILOT_ARDUPILOTMEGA,
                                         MAV_AUTOPILOT_PX4, GroundStation, Link, VehicleInfo,
                                         parse_endpoint)
-from convoy_mav.link.errors import (MissionAckError, MissionTimeoutError, SigningError,
+from convoy_mav.link.errors import (MissionAckError, MissionTimeoutError, PrecheckError, SigningError,
                                     VehicleNotFoundError)
 from convoy_mav.link.protocol import MissionClient, Progress, Timeouts, UploadResult
 from convoy_mav.missions.items import MissionItem
@@ -65,6 +65,12 @@ class PymavlinkVehicle:
         if msg is None:
             return None
         return msg.latitude / 1e7, msg.longitude / 1e7, msg.altitude / 1000.0
+
+    def params(self, names: tuple[str, ...], optional: tuple[str, ...] = ()) -> dict[str, float | None]:
+        """Parameter values (PARAM_REQUEST_READ); an `optional` one the vehicle lacks is None."""
+        from convoy_mav.link.vehicle_params import read_params
+
+        return read_params(self.link, self.sysid, self.info.compid, names, optional=optional)
 
     @property
     def sent(self) -> int:
@@ -164,6 +170,22 @@ class MavsdkVehicle:
                 return h.latitude_deg, h.longitude_deg, h.absolute_altitude_m
             time.sleep(0.1)
         return None
+
+    def params(self, names: tuple[str, ...], optional: tuple[str, ...] = ()) -> dict[str, float | None]:
+        """Parameter values through MAVSDK's param plugin; an `optional` one it lacks is None."""
+        from mavsdk.plugins.param import Param
+
+        plugin = Param(self.system)
+        out: dict[str, float | None] = {}
+        for n in (*names, *optional):
+            try:
+                out[n] = float(plugin.get_param_float(n))
+            except Exception as exc:     # ParamError: name unknown / wrong type / timeout
+                if n in optional:
+                    out[n] = None
+                    continue
+                raise PrecheckError(f"sysid {self.sysid}: parameter {n} not read ({exc})") from None
+        return out
 
     def _raise(self, exc, operation: str):
         name = exc.result.name

@@ -273,8 +273,27 @@ def _wait_homes(pm: PlanMissions, mapping: dict[str, int], vehicles: dict, timeo
     return homes
 
 
+def _param_problems(pm: PlanMissions, mapping: dict[str, int], vehicles: dict, homes: dict) -> list[str]:
+    """What the plan assumed about how each ArduPlane flies a loiter (NAVL1_LIM_BANK, NAVL1_PERIOD,
+    field elevation, SITL) that the vehicle contradicts (link.vehicle_params)."""
+    from convoy_mav.link.vehicle_params import ARDUPILOT_PARAMS, OFFER, OPTIONAL_PARAMS, facts_from, mismatches
+
+    problems = []
+    for ac in pm.aircraft:
+        v = vehicles[mapping[ac.name]]
+        if ac.autopilot != "ardupilot" or not hasattr(v, "params"):
+            continue
+        home = homes.get(ac.name)
+        facts = facts_from(ac.name, v.sysid, ac.autopilot, v.params(ARDUPILOT_PARAMS, OPTIONAL_PARAMS),
+                           home[2] if home else None)
+        problems += [f"{ac.name} (sysid {v.sysid}): {m}" for m in mismatches(pm.plan, facts)]
+    if problems:
+        problems[-1] += f" ({OFFER})"
+    return problems
+
+
 def _precheck(pm: PlanMissions, mapping: dict[str, int], vehicles: dict, home_max_distance_m: float,
-              home_timeout_s: float = 0.0, out=None) -> list[str]:
+              home_timeout_s: float = 0.0, out=None, check_params: bool = True) -> list[str]:
     """Every reason not to write anything (all vehicles checked, not just the first)."""
     problems = []
     launch = pm.launch
@@ -290,9 +309,13 @@ def _precheck(pm: PlanMissions, mapping: dict[str, int], vehicles: dict, home_ma
         if launch is not None and home_max_distance_m > 0:
             check_home.append(ac)
     if not check_home:
+        if check_params and not problems:
+            problems += _param_problems(pm, mapping, vehicles, {})
         return problems
     homes = _wait_homes(PlanMissions(pm.plan_dir, pm.plan, tuple(check_home)), mapping, vehicles,
                         home_timeout_s, out if out is not None else sys.stdout)
+    if check_params and not problems:
+        problems += _param_problems(pm, mapping, vehicles, homes)
     for ac in check_home:
         v = vehicles[mapping[ac.name]]
         home = homes.get(ac.name)
@@ -436,7 +459,7 @@ def upload_fleet(plan_dir: str | Path, connections: list[str], *, backend: str =
                  home_max_distance_m: float = 500.0, dry_run: bool = False, attempts: int = 3,
                  discover_timeout_s: float = 5.0, timeouts: Timeouts = Timeouts(),
                  progress: bool | None = None, out=None, only: Iterable[str] | None = None,
-                 home_timeout_s: float = 0.0) -> FleetUploadReport:
+                 home_timeout_s: float = 0.0, check_params: bool = True) -> FleetUploadReport:
     """Put each aircraft's mission on its vehicle, verified; see the module docstring.
 
     `only`: names of the aircraft to upload (the others are not contacted and need not be on
@@ -444,7 +467,8 @@ def upload_fleet(plan_dir: str | Path, connections: list[str], *, backend: str =
     that has no home yet (just powered on, no GPS fix), and for a NO_SPACE it answers right
     after boot to clear, in seconds.
 
-    Raises PrecheckError (nothing written) if the mapping, dialect or home check fails.
+    Raises PrecheckError (nothing written) if the mapping, dialect or home check fails, or (with
+    check_params) an ArduPlane's loiter parameters or field elevation are not what the plan assumed.
     Returns a report; `report.ok` is False if any vehicle failed (each says what it holds).
     """
     out = out if out is not None else sys.stdout
@@ -487,7 +511,8 @@ def upload_fleet(plan_dir: str | Path, connections: list[str], *, backend: str =
         discovered = be.discover(timeout_s=min(discover_timeout_s, 3.0)) if need_discovery else None
         mapping = resolve_mapping(pm, overrides, discovered)
         vehicles = be.vehicles(mapping.values(), timeout_s=discover_timeout_s)
-        problems = _precheck(pm, mapping, vehicles, home_max_distance_m, home_timeout_s, out)
+        problems = _precheck(pm, mapping, vehicles, home_max_distance_m, home_timeout_s, out,
+                             check_params=check_params)
         if problems:
             raise PrecheckError("; ".join(problems) + " (nothing was sent)")
         if dry_run:

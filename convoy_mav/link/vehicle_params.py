@@ -75,13 +75,26 @@ def loiter_facts(name: str, link, sysid: int, compid: int, autopilot: str, *,
     home_alt = home.altitude / 1000.0 if home is not None else None
     if autopilot != "ardupilot":
         return LoiterFacts(name, sysid, autopilot, None, None, home_alt, False)
-    p = read_params(link, sysid, compid, ARDUPILOT_PARAMS, timeout_s=timeout_s,
-                    optional=("SIM_SPEEDUP", "SIM_PITOT_SITL"))
-    if p["SIM_PITOT_SITL"] is not None:
+    p = read_params(link, sysid, compid, ARDUPILOT_PARAMS, timeout_s=timeout_s, optional=OPTIONAL_PARAMS)
+    return facts_from(name, sysid, autopilot, p, home_alt)
+
+
+OPTIONAL_PARAMS = ("SIM_SPEEDUP", "SIM_PITOT_SITL")
+
+
+def facts_from(name: str, sysid: int, autopilot: str, p: dict, home_alt: float | None) -> LoiterFacts:
+    """LoiterFacts from read parameters (ARDUPILOT_PARAMS + OPTIONAL_PARAMS)."""
+    if autopilot != "ardupilot":
+        return LoiterFacts(name, sysid, autopilot, None, None, home_alt, False)
+    if p.get("SIM_PITOT_SITL") is not None:
         sitl = bool(p["SIM_PITOT_SITL"])          # the project's fake vehicle says which it is
     else:
-        sitl = p["SIM_SPEEDUP"] is not None       # ArduPilot's own SITL
+        sitl = p.get("SIM_SPEEDUP") is not None   # ArduPilot's own SITL
     return LoiterFacts(name, sysid, autopilot, p["NAVL1_LIM_BANK"], p["NAVL1_PERIOD"], home_alt, sitl)
+
+
+OFFER = ("plan again with the vehicle's values in the scenario ([autopilot] / launch.alt_amsl_m), or "
+         "set the parameter on the vehicle (e.g. MAVProxy `param set NAME VALUE`); --no-param-check uploads anyway")
 
 
 def mismatches(plan_doc: dict, facts: LoiterFacts, *, alt_tol_m: float = 10.0) -> list[str]:

@@ -10,8 +10,9 @@ ArduPilot (ArduPlane)
   item 0 is home and execution starts at 1; DO_* items after a NAV item run as soon as that NAV
   item starts; loiter radius |p3| <= 1 means WP_LOITER_RAD; LOITER_TIME uses WP_LOITER_RAD and
   only p3 < 0 selects CCW; NAV_DELAY is skipped while armed; loiters with an exit (TURNS, TIME,
-  TO_ALT) leave only when the ground course is within 10 deg of the bearing to the next waypoint,
-  the window widening 10 deg per further lap; the radius L1 aims at is loiter_radius():
+  TO_ALT) leave only when the circle's tangent at the aircraft's projection onto the aimed circle
+  is within 10 deg of the bearing from there to the next waypoint (isHeadingLinedUp), the window
+  widening 10 deg per further lap; the radius L1 aims at is loiter_radius():
   r * EAS2TAS^2 at the altitude the barometer believes it is at; the mission end switches to RTL.
 PX4 (fixed-wing)
   no home slot, execution starts at 0; items run strictly in order; the loiter radius is used as
@@ -95,6 +96,7 @@ ARDUPILOT_DEFAULTS: dict[str, float] = {
     "SIM_TURN_EFF": 0.748,        # airframe turn efficiency, calibrated on SITL logs
     "SIM_AIR_TEMP_C": 30.0,       # simulated air temperature (SITL's)
     "SIM_PITOT_SITL": 0.0,        # 1: ArduPilot SITL's pitot artifact (see _nav_tick); 0: real physics
+    "SIM_ARSPD_ERR": 0.0,         # airspeed calibration error: true airspeed flown = expected * (1 + this)
     "SIM_TKOFF_ROLL_DELAY_S": 0.8,   # SITL: the take-off roll begins 0.8 s after AUTO is acknowledged
     "SIM_TKOFF_SPEED_RATIO": 1.22,   # SITL's full-throttle climb-out reaches 26.5-27.4 m/s EAS for 22
 }
@@ -117,6 +119,7 @@ PX4_DEFAULTS: dict[str, float] = {
     # SITL's plane (0.748), so the fake's L1 law gets a near-ideal turn efficiency
     "SIM_TURN_EFF": 0.94,
     "SIM_AIR_TEMP_C": 30.0,
+    "SIM_ARSPD_ERR": 0.0,
 }
 
 
@@ -962,6 +965,9 @@ class Aircraft:
             self._k_tas = eas2tas_isa(self.home_alt_amsl_m + s.up_m) ** 2
         else:
             self._k_tas = self._eas2tas(s.up_m)
+        # a pitot that reads (1 + err) low: the autopilot holds its airspeed target, the air
+        # moves past (1 + err) faster (a common speed error, e.g. ARSPD_RATIO off)
+        self._k_tas *= 1.0 + p.get("SIM_ARSPD_ERR", 0.0)
         if self._ap and not self._armed and self.time_s >= p.get("SIM_ORIGIN_S", 20.0):
             self._field_elev_m = self.home_alt_amsl_m  # GPS origin known while still disarmed
         eas_t = self._eas_target
@@ -1121,11 +1127,27 @@ class Aircraft:
         d_centre = math.hypot(te - nav.c_e, tn - nav.c_n)
         r = nav.radius_m
         if self._ap:
-            if d_centre < 0.99 * r:
+            # ModeLoiter::isHeadingLinedUp: the aircraft projected onto the circle L1 aims at
+            # (loiter_radius()), the circle's tangent there against the bearing from that point to
+            # the next waypoint; 10 deg, widening 10 deg per further full circle
+            a = self.loiter_aim_radius_m(r)
+            de, dn = s.east_m - nav.c_e, s.north_m - nav.c_n
+            dp = math.hypot(de, dn)
+            if a <= 0.0 or d_centre <= 0.0 or dp <= 0.0:
                 self._nav_finished()
                 return
-            margin = 20.0 if d_centre < 1.05 * r else 10.0
-            window = margin + 10.0 * math.floor(abs(nav.sum_deg) / 360.0)
+            pe, pn = nav.c_e + de / dp * a, nav.c_n + dn / dp * a
+            turn = -float(nav.direction)      # ENU sense: ArduPilot's loiter direction is +1 CW
+            if d_centre >= a:
+                bearing = math.atan2(tn - pn, te - pe)
+            else:       # target inside the circle: the first crossing's tangent (segment angle)
+                seg = 2.0 * math.asin(min(1.0, (a - d_centre) / (2.0 * a)))
+                bearing = math.atan2(tn - nav.c_n, te - nav.c_e) + (math.pi / 2 - seg) * turn
+            tangent = math.atan2(dn, de) + math.pi / 2 * turn
+            window = 10.0 + 10.0 * math.floor(abs(nav.sum_deg) / 360.0)
+            if abs(math.degrees(_wrap_pi(bearing - tangent))) <= window:
+                self._nav_finished()
+            return
         else:
             if not nav.force_heading or d_centre <= 1.2 * r:
                 self._nav_finished()

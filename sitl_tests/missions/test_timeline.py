@@ -29,7 +29,13 @@ def test_loiter_centres_and_radius_sign(name):
         d = distance_m(it.x / 1e7, it.y / 1e7, plan.convoy_lat_deg, plan.convoy_lon_deg)
         assert abs(d - want) <= 0.5, (ap.name, d, want)
         assert (it.param3 > 0) == (ap.direction == "cw")          # + clockwise, - counter-clockwise
-        assert R <= abs(it.param3) <= R + 1.0                      # ArduPlane: whole metres, rounded up
+        # the radius whose FLOWN circle is the plan's (planner.loiter), as the autopilot stores it
+        assert abs(it.param3) == ap.commanded_radius_m
+        assert abs(ap.expected_flown_radius_m - (R + plan.radius_target_offset_m)) <= 0.75
+        if ap.autopilot == "ardupilot":
+            assert abs(it.param3) == int(abs(it.param3)) < R   # whole metres, below R: ArduPlane widens it
+        else:
+            assert abs(abs(it.param3) - R) <= 0.005             # PX4 flies what it is given
         stg = missions[ap.name][seqs[ap.name]["staging"]]
         assert (stg.param3 > 0) == (ap.direction == "cw")
 

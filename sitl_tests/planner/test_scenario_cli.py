@@ -16,6 +16,7 @@ import pytest
 from convoy_mav import geo
 from convoy_mav.cli import main
 from convoy_mav.errors import ScenarioError
+from convoy_mav.planner.loiter import eas2tas_isa
 from convoy_mav.plan import make_plan
 from convoy_mav.planner import fleet_size, footprint_radius_m, turn_radius_m
 from convoy_mav.scenario import load_scenario, parse_scenario
@@ -200,7 +201,9 @@ def test_default_scenario_plan(capsys):
     assert rc == 0
     sc = load_scenario(MISSIONS / "default.toml")
     plan = make_plan(sc)
-    R = turn_radius_m(24.0, 35.0) + 30.0          # sized for max_airspeed 24 m/s
+    # sized for max_airspeed 24 m/s flown as TRUE airspeed at the circle altitude (ISA)
+    k = eas2tas_isa(sc.convoy.ground_alt_m + sc.aircraft.altitude_m)
+    R = turn_radius_m(24.0 * k, 35.0) + 30.0
     r = footprint_radius_m(100.0, 80.0)
     assert plan.turn_radius_m == pytest.approx(R) and plan.sensor_radius_m == pytest.approx(r)
     assert 3 <= plan.n_required <= 6 and plan.n_aircraft == plan.n_required

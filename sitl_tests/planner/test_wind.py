@@ -158,8 +158,10 @@ def test_turn_radius_is_sized_for_worst_groundspeed_plus_margin():
         "wind": {"speed_mps": 10.0, "from_deg": 90.0},
     })
     plan = make_plan(sc)
-    assert plan.turn_radius_m == pytest.approx(900 / (9.80665 * math.tan(math.radians(30))) + 12.0)
-    assert plan.turn_radius_m == pytest.approx(170.95, abs=0.01)
+    # at 100 m above sea level the 20 m/s are flown as 20 * EAS2TAS (1.0049) true airspeed
+    k = math.sqrt((288.15 / (288.15 - 0.65)) ** 4.2558797)
+    assert plan.turn_radius_m == pytest.approx((20 * k + 10) ** 2 / (9.80665 * math.tan(math.radians(30))) + 12.0)
+    assert plan.turn_radius_m == pytest.approx(171.98, abs=0.01)
     # the still-air radius (V alone) would be 70.65 + 12 m: too tight for the downwind side
     assert plan.wind.still_air_turn_radius_m == pytest.approx(400 / (9.80665 * math.tan(math.radians(30))) + 12.0)
 
