@@ -85,6 +85,8 @@ def plan_document(plan, fleet: Fleet, missions: dict[str, list[MissionItem]], se
         "lap_s": round(fleet.lap_s, 4),          # as flown: true airspeed, ArduPlane's wider loiter
         "plan_lap_s": plan.lap_s,
         "eas2tas": round(fleet.options.eas2tas, 5),
+        "entry_error_s": round(fleet.entry_error_s, 3),
+        "entry_error_for": {"speed_frac": fleet.entry_error_speed_frac, "radius_m": fleet.entry_error_radius_m},
         "warnings": list(fleet.warnings),
         "options": {k: _jsonable(getattr(fleet.options, k)) for k in fleet.options.__dataclass_fields__},
     }

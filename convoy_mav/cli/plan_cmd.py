@@ -99,6 +99,16 @@ def format_plan(plan) -> str:
     return "\n".join(lines)
 
 
+def entry_error_line(plan, fleet) -> str:
+    """What a common speed or radius error leaves of the missions' entry spacing."""
+    e = fleet.entry_error_s
+    verdict = ("within" if e <= plan.handoff_slack_s else "MORE than") + f" the handoff slack {_fmt_s(plan.handoff_slack_s)}"
+    return (f"missions   worst entry error {e:.2f} s relative to the fleet if every aircraft flies "
+            f"{100 * fleet.entry_error_speed_frac:g} % faster or slower and its loiters "
+            f"{fleet.entry_error_radius_m:g} m wider or narrower than planned ({verdict}; "
+            f"[autopilot] speed_uncertainty / radius_uncertainty_m)")
+
+
 def run(args: argparse.Namespace) -> int:
     from convoy_mav.plan import make_plan
     from convoy_mav.scenario import load_scenario
@@ -120,5 +130,6 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(format_plan(plan))
         if args.out:
+            print(entry_error_line(plan, fleet))
             print(f"wrote {args.out}")
     return 0

@@ -42,6 +42,11 @@ class Fleet:
     transit_layers: tuple[int, ...]
     options: tl.Options
     warnings: tuple[str, ...]
+    # the worst entry error (s, relative to the fleet) the missions leave when every aircraft
+    # flies entry_error_speed_frac faster/slower and its loiters entry_error_radius_m wider/narrower
+    entry_error_s: float = 0.0
+    entry_error_speed_frac: float = 0.0
+    entry_error_radius_m: float = 0.0
 
 
 def _get(obj, path: str, default=None):
@@ -317,8 +322,13 @@ def build_fleet(plan, opts: tl.Options | None = None) -> Fleet:
                         f"loiter radius {f0.circle_radius_m:.1f} m) differs from the plan's {plan.lap_s:.2f} s: "
                         f"entries {lap_f / len(plan.aircraft):.2f} s apart instead of "
                         f"{plan.lap_s / len(plan.aircraft):.2f} s")
+    au = getattr(plan.scenario, "autopilot", None) or AutopilotSpec()
+    err = tl.entry_error_bound_s(flights, speed_frac=au.speed_uncertainty, radius_m=au.radius_uncertainty_m,
+                                 wind=wind, r_m=plan.sensor_radius_m, opts=opts)
     return Fleet(flights=tuple(flights), t_join_s=t_join, t_entry_s=t_entry, lap_s=lap_f,
-                 separation=sep, transit_layers=tuple(layers), options=opts, warnings=tuple(warnings))
+                 separation=sep, transit_layers=tuple(layers), options=opts, warnings=tuple(warnings),
+                 entry_error_s=err, entry_error_speed_frac=au.speed_uncertainty,
+                 entry_error_radius_m=au.radius_uncertainty_m)
 
 
 # --- dialect checks --------------------------------------------------------------------------

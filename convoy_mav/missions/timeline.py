@@ -684,3 +684,69 @@ def min_separation(flights: list[Flight], wind: tuple[float, float], *, t_end_s:
                 best = Separation(float(dist[m]), (flights[i].name, flights[j].name), float(t[m]),
                                   float(math.hypot(d[m, 0], d[m, 1])), float(abs(d[m, 2])))
     return best
+
+
+# --- sensitivity: what a speed or radius error does to the entry spacing ----------------------
+
+def retimed_first_entry_s(f: Flight, *, speed_factor: float, radius_delta_m: float,
+                          wind: tuple[float, float], r_m: float, opts: Options) -> tuple[float, float]:
+    """(first entry into the convoy disk, lap of the protection circle), seconds after T0, for the
+    flight's own geometry flown at speed_factor times its true airspeed on loiters radius_delta_m
+    wider than timed (the same error on every aircraft: a pitot calibration, a model bias). The
+    take-off ground run takes its fixed time; everything after it is distance flown in the wind."""
+    V = f.airspeed_mps * speed_factor
+    run_s = opts.takeoff_ground_run_s if opts.takeoff else 0.0
+    t = run_s + line_time_s(f.launch, f.takeoff_point, V, wind) * (
+        1.0 - (opts.takeoff_ground_run_m / max(math.dist(f.launch, f.takeoff_point), 1e-9) if opts.takeoff else 0.0))
+    t += line_time_s(f.takeoff_point, f.arrive, V, wind)
+    C, Rs = f.staging_center, f.staging_radius_m + radius_delta_m
+    st = circle_track(C, Rs, f.direction, V, wind)
+    pa = math.atan2(f.arrive[1] - C[1], f.arrive[0] - C[0])
+    pe = math.atan2(f.exit[1] - C[1], f.exit[0] - C[0])
+    sweep = ((pe - pa) * f.direction) % TWO_PI + TWO_PI * f.hold_turns
+    t += st.time_s(pa, sweep)
+    t += line_time_s(f.exit, f.join, V, wind)
+    O = f.circle_center
+    R = f.circle_radius_m + radius_delta_m
+    mt = circle_track(O, R, f.direction, V, wind)
+    pj = math.atan2(f.join[1] - O[1], f.join[0] - O[0])
+    # the entry into the convoy disk: the circle's points within r_m of the origin are the arc
+    # beta +- h about the point nearest the origin (beta = angle of -O); entered at its start
+    d = math.hypot(*O)
+    if d <= 0.0:
+        return t, mt.lap_s
+    c = (d * d + R * R - r_m * r_m) / (2.0 * R * d)
+    if not -1.0 < c < 1.0:
+        return t, mt.lap_s
+    beta = math.atan2(-O[1], -O[0])
+    phi_in = beta - f.direction * math.acos(c)
+    return t + mt.time_s(pj, ((phi_in - pj) * f.direction) % TWO_PI), mt.lap_s
+
+
+def entry_error_bound_s(flights, *, speed_frac: float, radius_m: float, wind: tuple[float, float],
+                        r_m: float, opts: Options) -> float:
+    """Worst change of any aircraft's entry relative to the fleet's spacing (scaled with the lap
+    actually flown) when every aircraft flies speed_frac faster or slower and its loiters up to
+    radius_m wider or narrower than the timeline assumes. 0 for a single aircraft."""
+    flights = list(flights)
+    if len(flights) < 2:
+        return 0.0
+    nominal = [retimed_first_entry_s(f, speed_factor=1.0, radius_delta_m=0.0, wind=wind, r_m=r_m, opts=opts)
+               for f in flights]
+    pattern = [e - nominal[0][0] for e, _ in nominal]
+    lap0 = nominal[0][1]
+    worst = 0.0
+    for sf in (1.0 - speed_frac, 1.0, 1.0 + speed_frac):
+        for dr in (-radius_m, 0.0, radius_m):
+            if sf == 1.0 and dr == 0.0:
+                continue
+            got = [retimed_first_entry_s(f, speed_factor=sf, radius_delta_m=dr, wind=wind, r_m=r_m, opts=opts)
+                   for f in flights]
+            lap = got[0][1]
+            errs = []
+            for (e, _), p in zip(got, pattern):
+                d = (e - got[0][0]) - p * lap / lap0
+                errs.append((d + 0.5 * lap) % lap - 0.5 * lap)
+            mean = sum(errs) / len(errs)
+            worst = max(worst, max(abs(x - mean) for x in errs))
+    return worst

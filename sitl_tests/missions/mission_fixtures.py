@@ -115,16 +115,20 @@ def fly_mission(plan, ap, f, items, seqs, *, start_heading_deg: float, max_bank_
                   start_heading_deg=start_heading_deg)
     ac.set_mission([SimItem(seq=i.seq, frame=i.frame, command=i.command, param1=i.param1, param2=i.param2,
                             param3=i.param3, param4=i.param4, x=i.x, y=i.y, z=i.z) for i in items])
+    # powered on and left to get its GPS origin before arming, as on the field: ArduPlane takes
+    # the field elevation (EAS2TAS, the loiter widening) from the EKF origin only while disarmed
+    ac.step(ac.params.get("SIM_ORIGIN_S", 0.0) + 1.0)
+    t0 = ac.time_s
     assert ac.arm(True) and ac.set_mode("AUTO")
     released, inside, entries = False, False, []
-    while ac.time_s < t_end_s:
-        if release and not released and ac.time_s >= f.t_exit_s:
+    while ac.time_s - t0 < t_end_s:
+        if release and not released and ac.time_s - t0 >= f.t_exit_s:
             ac.set_current(seqs["join"])
             released = True
         ac.step(0.2)
         e, n, _ = geodetic2enu(ac.lat_deg, ac.lon_deg, 0.0, plan.convoy_lat_deg, plan.convoy_lon_deg, 0.0)
         now_in = math.hypot(e, n) <= plan.sensor_radius_m
         if now_in and not inside and ac.current_seq == seqs["circle"]:
-            entries.append(ac.time_s)
+            entries.append(ac.time_s - t0)
         inside = now_in
     return entries
