@@ -216,7 +216,7 @@ def resolve_radii(sc: Scenario) -> tuple[float, float, float | None]:
 def _sized(sc: Scenario, r: float, R: float, gamma: float, we: float, wn: float) -> tuple[int, FleetSizing]:
     """Smallest N meeting the handoff margin (and the flown-radius error range if asked)."""
     ac, pl = sc.aircraft, sc.plan
-    V = ac.airspeed_mps
+    V = ac.airspeed_mps * tas_factor(sc)     # flown as true airspeed: laps, dwells and wind effects
     turn = DIRECTIONS[pl.direction]
     if r >= R:
         return 1, fleet_sizing_times(2 * math.pi * R / V, math.inf)
@@ -256,7 +256,8 @@ def _sized(sc: Scenario, r: float, R: float, gamma: float, we: float, wn: float)
 def make_plan(sc: Scenario) -> Plan:
     """Combine a validated scenario with the paper's maths into a Plan."""
     ac, pl, wi = sc.aircraft, sc.plan, sc.wind
-    V = ac.airspeed_mps
+    V_eas = ac.airspeed_mps                  # commanded (the missions' airspeed)
+    V = V_eas * tas_factor(sc)               # flown: every time, dwell and wind effect uses it
     R, r, r_min = resolve_radii(sc)
     turn = DIRECTIONS[pl.direction]
     we, wn = wind_vector_mps(wi.speed_mps, wi.from_deg)
@@ -378,7 +379,7 @@ def make_plan(sc: Scenario) -> Plan:
         planes.append(AircraftPlan(
             index=s.index, name=f"uav{s.index + 1}", sysid=sysid, autopilot=ac.autopilot,
             center_lat_deg=clat, center_lon_deg=clon, center_e_m=s.center_e_m, center_n_m=s.center_n_m,
-            radius_m=R, direction=s.direction, altitude_m=rel, airspeed_mps=V, phase_rad=s.phase_rad,
+            radius_m=R, direction=s.direction, altitude_m=rel, airspeed_mps=V_eas, phase_rad=s.phase_rad,
             entry_offset_s=s.entry_offset_s, entry_e_m=s.entry_e_m, entry_n_m=s.entry_n_m,
             entry_lat_deg=elat, entry_lon_deg=elon,
             entry_heading_deg=compass_deg_from_theta(s.entry_theta_rad),
@@ -418,7 +419,8 @@ def make_plan(sc: Scenario) -> Plan:
 
 def _wind_report(sc: Scenario, r: float, R: float, gamma: float, we: float, wn: float, n_req: int) -> WindReport:
     ac, pl, wi = sc.aircraft, sc.plan, sc.wind
-    V = ac.airspeed_mps
+    k = tas_factor(sc)
+    V = ac.airspeed_mps * k
     turn = DIRECTIONS[pl.direction]
     d = math.sqrt(R * R - r * r)
     best = chord_timing(R, d, r, gamma, turn, V, we, wn)
@@ -432,7 +434,7 @@ def _wind_report(sc: Scenario, r: float, R: float, gamma: float, we: float, wn: 
     blind_best = coverage(nb, best.lap_s, best.dwell_s).covered_fraction
     r_still = None
     if ac.max_bank_deg is not None:
-        r_still = turn_radius_m(max(V, ac.max_airspeed_mps or 0.0), ac.max_bank_deg) + ac.tracking_margin_m
+        r_still = turn_radius_m(max(V, (ac.max_airspeed_mps or 0.0) * k), ac.max_bank_deg) + ac.tracking_margin_m
     return WindReport(
         speed_mps=wi.speed_mps, from_deg=wi.from_deg,
         chosen_center_bearing_deg=_bearing_deg(gamma), chosen_dwell_s=best.dwell_s,

@@ -91,10 +91,13 @@ def test_fidelity_table_from_saved_figures(tmp_path, capsys):
     assert row["covered"] == rep["coverage"]["covered_fraction"] and row["passed"] == rep["passed"]
     assert row["flown_radius_m"] == pytest.approx(129.9, abs=0.2)
     doc = {"date": "2026-12-16", "ardupilot_commit": "abc", "cells": {},
-           "results": {"default": {"real common": row}}}
+           "results": {"default": {"real common": row}, "other": {"fake common": row}}}
     f = tmp_path / "fig.json"
     f.write_text(json.dumps(doc))
     assert fidelity.main(["--table-from", str(f)]) == 0
     out = capsys.readouterr().out.splitlines()
     assert out[0].endswith("2026-12-16, ArduPilot abc")
-    assert out[3].startswith("| default | 113.9 | 100.00, 0.0, 129.9,") and out[3].count("not run") == 3
+    # one column per run any cell has; a cell without it says so
+    assert "real common" in out[1] and "fake common" in out[1] and "real scheduled" not in out[1]
+    assert out[3].startswith("| default | 113.9 | 100.00, 0.0, 129.9,") and out[3].endswith("| not run |")
+    assert out[4].startswith("| other | 113.9 | not run | 100.00, 0.0, 129.9,")

@@ -118,7 +118,9 @@ def test_upwind_placement_maximises_dwell(direction, from_deg):
 
 def _scenario(**over):
     data = {
-        "convoy": {"lat_deg": 47.0, "lon_deg": 8.0, "ground_alt_m": 400.0},
+        # the circle at sea level (120 m above ground 120 m below it): true airspeed = V, the
+        # paper's numbers exactly (above sea level the plan flies V * EAS2TAS)
+        "convoy": {"lat_deg": 47.0, "lon_deg": 8.0, "ground_alt_m": -120.0},
         "sensor": {"radius_m": r},
         "aircraft": {"count": 4, "airspeed_mps": V, "turn_radius_m": R, "altitude_m": 120.0},
         "wind": {"speed_mps": W, "from_deg": 200.0},
@@ -163,7 +165,7 @@ def test_turn_radius_is_sized_for_worst_groundspeed_plus_margin():
     assert plan.turn_radius_m == pytest.approx((20 * k + 10) ** 2 / (9.80665 * math.tan(math.radians(30))) + 12.0)
     assert plan.turn_radius_m == pytest.approx(171.98, abs=0.01)
     # the still-air radius (V alone) would be 70.65 + 12 m: too tight for the downwind side
-    assert plan.wind.still_air_turn_radius_m == pytest.approx(400 / (9.80665 * math.tan(math.radians(30))) + 12.0)
+    assert plan.wind.still_air_turn_radius_m == pytest.approx((20 * k) ** 2 / (9.80665 * math.tan(math.radians(30))) + 12.0)
 
 
 def simulate_inside_counts(plan, we, wn, dt=0.01, laps=2.0):
