@@ -359,9 +359,9 @@ def make_plan(sc: Scenario) -> Plan:
                             f"{cmd0:g} m and {widen}, {flown0 - R:+.1f} m from the planned {R:.1f} m")
     note = ""
     if ac.autopilot == "ardupilot" and au.compensate_radius:
-        below = (f", below the {r_min:.1f} m turn radius at max_bank_deg {ac.max_bank_deg:g}: it is not "
-                 f"flown as commanded," if r_min is not None and cmd0 < r_min - 1e-6 else "")
-        note = (f"loiters command {cmd0:g} m{below} {widen}; planned {R:.1f} m"
+        below = (f" (below the {r_min:.1f} m turn radius at max_bank_deg {ac.max_bank_deg:g} as a number; "
+                 f"ArduPlane widens it)" if r_min is not None and cmd0 < r_min - 1e-6 else "")
+        note = (f"loiters command {cmd0:g} m{below}: {widen}; planned {R:.1f} m"
                 + (f" {offset:+.1f} m (inside the coverage margin with +-{u:g} m of model error)" if offset else ""))
     elif ac.autopilot != "ardupilot":
         note = f"loiters command {cmd0:g} m; PX4 flies the commanded circle (planned {R:.1f} m)"
