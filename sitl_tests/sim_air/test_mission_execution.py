@@ -274,14 +274,17 @@ def test_loiter_to_alt_climbs_then_leaves():
     a = _airborne()
     m = Mission("ardupilot")
     la = m.add(CMD_NAV_LOITER_TO_ALT, p2=-180.0, at=(0.0, 600.0), alt=160.0)
-    m.add(CMD_NAV_WAYPOINT, at=(2000.0, 600.0), alt=160.0)
+    # next waypoint due north: the circle's tangent points at it only a quarter lap past the
+    # south point (ArduPlane judges the heading at the aircraft's projection on the circle, so a
+    # waypoint dead ahead would be left for as soon as the altitude is reached)
+    m.add(CMD_NAV_WAYPOINT, at=(0.0, 3000.0), alt=160.0)
     _start(a, m)
     events, s = fly(a, 300.0)
     t_exit = [t for t, e in _of(events, "reached") if e.seq == la][0]
     row = s[np.searchsorted(s[:, 0], t_exit)]
     assert row[3] == pytest.approx(160.0, abs=5.0)
-    k = (s[:, 0] > 30.0) & (s[:, 0] < t_exit)
-    assert swept_turns(s[k], (0.0, 600.0), 30.0) > 0.0       # counter-clockwise (p2 < 0)
+    k = (s[:, 0] > 10.0) & (s[:, 0] < t_exit)
+    assert swept_turns(s[k], (0.0, 600.0), 10.0) > 0.1       # counter-clockwise (p2 < 0)
 
 
 def test_partial_reupload_keeps_flying_the_current_loiter():
