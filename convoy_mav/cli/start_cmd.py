@@ -51,7 +51,7 @@ def _delays(items: list[str]) -> dict[str, float]:
 def run(args: argparse.Namespace) -> int:
     from convoy_mav.errors import LinkError
     from convoy_mav.link.signing import parse_signing_key
-    from convoy_mav.link.start import start_fleet
+    from convoy_mav.control.fleet import start_fleet
     from convoy_mav.link.upload import parse_map
 
     if not args.connect:

@@ -180,7 +180,7 @@ def _fly_on(tmp: Path, plan_dir: Path, plan_doc: dict, endpoints: list[str], win
     from convoy_mav.dryrun.recorder import TelemetryRecorder
     from convoy_mav.dryrun.report import analyse, flown_lap_s, write_report
     from convoy_mav.formats.tlog import read_tlog
-    from convoy_mav.link.start import start_fleet
+    from convoy_mav.control.fleet import start_fleet
     from convoy_mav.link.upload import upload_fleet
 
     t_from, t_to = window

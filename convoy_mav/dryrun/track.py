@@ -1,7 +1,7 @@
 """Measure the loiter circle an aircraft actually flew (pure; the track comes from formats.tlog).
 
-``fit_circle`` is a least-squares circle fit (algebraic Kasa fit, refined by Gauss-Newton on the
-geometric distances). ``loiter_stats`` reports the flown radius as the distance of each sample
+``fit_circle`` (from control.circle, shared with the in-flight measurement) is a least-squares
+circle fit (algebraic Kasa fit, refined by Gauss-Newton on the geometric distances). ``loiter_stats`` reports the flown radius as the distance of each sample
 from the commanded centre (mean, min, max: in wind the path is not a circle, and its wobble about
 the centre the autopilot aims at is what matters), the least-squares circle, the direction of
 flight, and how far the fitted centre lies from the commanded one.
@@ -14,15 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from convoy_mav.control.circle import Circle, fit_circle  # noqa: F401  (re-exported)
 from convoy_mav.formats.tlog import Track
-
-
-@dataclass(frozen=True)
-class Circle:
-    center_east_m: float
-    center_north_m: float
-    radius_m: float
-    rms_residual_m: float
 
 
 @dataclass(frozen=True)
@@ -42,38 +35,6 @@ class LoiterStats:
     @property
     def center_offset_m(self) -> float:
         return math.hypot(self.center_east_m, self.center_north_m)
-
-
-def fit_circle(east_m: np.ndarray, north_m: np.ndarray) -> Circle:
-    """Least-squares circle through points (metres). Needs 3 or more non-collinear points."""
-    x = np.asarray(east_m, dtype=float)
-    y = np.asarray(north_m, dtype=float)
-    if x.shape != y.shape or x.size < 3:
-        raise ValueError(f"fit_circle: need >= 3 points of equal count, got {x.size} and {y.size}")
-    mx, my = x.mean(), y.mean()
-    u, v = x - mx, y - my                     # centred for conditioning
-    sv = np.linalg.svd(np.column_stack((u, v)), compute_uv=False)
-    if sv[0] == 0.0 or sv[1] < 1e-9 * sv[0]:
-        raise ValueError("fit_circle: points are collinear or coincident")
-    # Kasa: u^2 + v^2 = 2 a u + 2 b v + c
-    a_mat = np.column_stack((2.0 * u, 2.0 * v, np.ones_like(u)))
-    sol, *_ = np.linalg.lstsq(a_mat, u * u + v * v, rcond=None)
-    a, b, c = sol
-    r = math.sqrt(max(c + a * a + b * b, 0.0))
-    if not np.isfinite(r) or r == 0.0:
-        raise ValueError("fit_circle: points are collinear or coincident")
-    for _ in range(20):                       # Gauss-Newton on d_i = |p_i - centre| - r
-        dx, dy = u - a, v - b
-        d = np.hypot(dx, dy)
-        d[d == 0.0] = 1e-12
-        res = d - r
-        jac = np.column_stack((-dx / d, -dy / d, -np.ones_like(d)))
-        step, *_ = np.linalg.lstsq(jac, -res, rcond=None)
-        a, b, r = a + step[0], b + step[1], r + step[2]
-        if abs(step).max() < 1e-9:
-            break
-    d = np.hypot(u - a, v - b)
-    return Circle(float(a + mx), float(b + my), float(r), float(np.sqrt(np.mean((d - r) ** 2))))
 
 
 def loiter_stats(track: Track, center_lat_deg: float, center_lon_deg: float,

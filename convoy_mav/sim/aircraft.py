@@ -484,8 +484,12 @@ class Aircraft:
         """Replace the stored mission (the full list as this autopilot stores it)."""
         old = self._mission
         cur = self._current_seq
+        # ArduPlane flies its in-memory copy of the current nav command: a re-uploaded mission
+        # ("replace_cmd ... will have no effect until the command is restarted", AP_Mission.cpp)
+        # changes it only at MISSION_SET_CURRENT / DO_SET_MISSION_CURRENT. (The fake PX4 still
+        # restarts a changed current item; not checked against PX4.)
         keep = (self._mode == "AUTO" and cur < len(old) and cur < len(items)
-                and _same_item(old[cur], items[cur]))
+                and (self._ap or _same_item(old[cur], items[cur])))
         self._mission = list(items)
         self._enu = []
         for it in self._mission:

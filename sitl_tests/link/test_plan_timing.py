@@ -11,7 +11,7 @@ import pytest
 
 from convoy_mav.cli import main
 from convoy_mav.geo import geodetic2enu
-from convoy_mav.link.start import _Track, timing_from_plan
+from convoy_mav.control.schedule import Track as _Track, timing_from_plan
 
 MISSIONS = Path(__file__).resolve().parents[2] / "missions"
 

@@ -12,7 +12,8 @@ import pytest
 
 from convoy_mav.cli import main
 from convoy_mav.link.errors import PrecheckError
-from convoy_mav.link.start import FleetReference, start_fleet
+from convoy_mav.control.fleet import start_fleet
+from convoy_mav.control.phase import FleetReference
 from convoy_mav.link.upload import upload_fleet
 from convoy_mav.sim.fleet import Fleet
 from link_peers import make_start_plan_dir
@@ -62,7 +63,9 @@ def test_keep_phase_pulls_back_an_aircraft_started_10s_late(tmp_path):
         assert rel, "no samples with all three aircraft on the circle"
         return statistics.mean(rel)
 
-    assert relative_late(60, 80) < -7.0          # it did start late ...
+    # on its circle is recognised from the flown track (control.circle), so the approach to the
+    # circle no longer counts: uav2 (started at 24 s) is on its circle from about 85 s
+    assert relative_late(90, 110) < -7.0         # it did start late ...
     assert abs(relative_late(260, 300)) < 2.0    # ... and was pulled back within a few laps
     late = [v for t, name, v in rep.speed_commands if name == "uav2"]
     assert late and max(late) == 26.0                # it sped up, to its limit and no further

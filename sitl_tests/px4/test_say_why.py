@@ -15,7 +15,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "link"))
 from link_peers import make_plan_dir, make_start_plan_dir  # noqa: E402
 
 from convoy_mav.formats import waypoints  # noqa: E402
-from convoy_mav.link.start import start_fleet  # noqa: E402
+from convoy_mav.control.fleet import start_fleet  # noqa: E402
 from convoy_mav.link.upload import upload_fleet  # noqa: E402
 from convoy_mav.sim.fleet import Fleet  # noqa: E402
 from convoy_mav.sim.protocol import WireItem  # noqa: E402

@@ -1,0 +1,586 @@
+"""`start_fleet`: start each aircraft on the plan's schedule, then measure, correct and phase-keep.
+
+The orchestrator only: the schedule is `schedule`, the flown circle `circle`, the correction
+decision `correct`, phase keeping `phase`; MAVLink actions are `link.start` primitives and the
+mission rewrite is the project's upload + verify (+ restore on failure) machinery
+(`link.upload`), so a rewritten loiter is verified item by item like any upload.
+
+In-flight correction (scheduled start; `correct_circle`): each aircraft's circle is measured
+over about one lap after it joins its circle's loiter item; when it is off the plan beyond the
+stated tolerance (`correct.Tolerance`: radius 3 m, centre 5 m), the loiter item is rewritten on
+the vehicle (full mission upload and read-back verify; same item count, so ArduPlane keeps
+flying its in-memory copy meanwhile) and restarted with MAV_CMD_DO_SET_MISSION_CURRENT, which
+ArduPlane needs before it reads the new radius (AP_Mission::replace_cmd: "no effect until the
+command is restarted"). The circle is then measured afresh and corrected again if need be
+(at most `max_corrections` times). Corrections and the last measurement are in the report.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+from convoy_mav.control.circle import CircleWindow, FlownCircle
+from convoy_mav.control.correct import (Correction, RadiusRelation, Tolerance, commanded_radius_of,
+                                        corrected_item, decide)
+from convoy_mav.control.phase import (FleetReference, SpeedCommander, fleet_lap_s, flown_angle,
+                                      phase_speed_mps)
+from convoy_mav.control.schedule import TWO_PI, AircraftTiming, FleetTiming, Track, timing_from_plan
+from convoy_mav.errors import ConvoyMavError, LinkError
+from convoy_mav.geo import distance_m
+from convoy_mav.link.connection import DIALECT_AUTOPILOT, GroundStation
+from convoy_mav.link.errors import PrecheckError
+from convoy_mav.link.protocol import MissionClient, Timeouts
+from convoy_mav.link.start import (START_MODES, VehicleClock, _all_at_once, _arm_in_place, _prepare_one,
+                                   _start_one, _switch_to_mission, change_speed, scaled_timeouts,
+                                   set_mission_current)
+from convoy_mav.link.upload import (AircraftMission, PlanMissions, VehicleOutcome, _run_vehicle_steps,
+                                    load_plan_missions, resolve_mapping)
+from convoy_mav.missions.items import MissionItem
+
+# "on its circle" (phase keeping, entry timing): a steady fit over at least this arc, and the
+# newest sample within on_circle_tol x the fitted radius of it; then it stays on its circle as
+# long as it flies the loiter item (also while a rewritten loiter converges onto its new radius:
+# its angle about the centre, which is what phase keeping uses, stays meaningful)
+RECOGNISE_ARC_RAD = 0.25 * math.pi
+
+
+@dataclass(frozen=True)
+class CircleCorrection:
+    """One rewrite of an aircraft's loiter item (times: vehicle s after T0)."""
+
+    t_s: float
+    old_radius_m: float
+    new_radius_m: float
+    center_shift_m: float
+    reason: str
+    ok: bool = True
+    error: str = ""
+
+    def to_json(self) -> dict:
+        return {"t_s": round(self.t_s, 2), "old_radius_m": self.old_radius_m, "new_radius_m": self.new_radius_m,
+                "center_shift_m": round(self.center_shift_m, 2), "reason": self.reason, "ok": self.ok,
+                "error": self.error}
+
+
+@dataclass
+class AircraftStatus:
+    name: str
+    sysid: int
+    started: bool = False
+    released: bool = False
+    t0_vehicle_s: float | None = None     # this vehicle's clock at T0 (its start)
+    ahead_s: float | None = None          # + ahead of its planned point on the circle, - behind
+    radial_error_m: float | None = None   # distance from the planned centre - planned radius
+    speed_cmd_mps: float | None = None
+    entries_s: list[float] = field(default_factory=list)   # convoy-disk entries, s after T0
+    speed_failures: int = 0               # DO_CHANGE_SPEED never acknowledged (sent again later)
+    error: str = ""
+    flown: FlownCircle | None = None      # newest steady one-lap measurement of the flown circle
+    corrections: list[CircleCorrection] = field(default_factory=list)
+    _last: tuple[float, float] | None = None                # (t_s, distance to convoy - r)
+
+
+@dataclass
+class StartReport:
+    statuses: list[AircraftStatus]
+    lap_s: float
+    planned_first_entry_s: dict[str, float | None]
+    samples: list[tuple[float, str, float]] = field(default_factory=list)   # (t_s, name, ahead_s)
+    speed_commands: list[tuple[float, str, float]] = field(default_factory=list)  # (t_s, name, mps)
+    interrupted: bool = False
+    start_mode: str = "scheduled"          # "scheduled" (each at its offset) | "common" (all at once)
+    keep_phase: bool = False
+    correct_circle: bool = False
+    tolerance: Tolerance = Tolerance()
+    retimed_lap_s: float | None = None     # lap the spacing was last re-timed to (measured)
+
+    def status(self, name: str) -> AircraftStatus:
+        return next(s for s in self.statuses if s.name == name)
+
+    def entry_spacing(self) -> list[tuple[str, str, float, float]]:
+        """(a, b, planned_s, measured_s) between consecutive first entries into the convoy disk."""
+        order = sorted((s for s in self.statuses if self.planned_first_entry_s.get(s.name) is not None),
+                       key=lambda s: self.planned_first_entry_s[s.name])
+        out = []
+        for a, b in zip(order, order[1:]):
+            if a.entries_s and b.entries_s:
+                out.append((a.name, b.name,
+                            self.planned_first_entry_s[b.name] - self.planned_first_entry_s[a.name],
+                            b.entries_s[0] - a.entries_s[0]))
+        return out
+
+    def in_flight(self, name: str) -> dict:
+        """The measured flown circle and the corrections made, JSON-ready (dry-run report)."""
+        s = self.status(name)
+        return {"measured": s.flown.to_json() if s.flown else None,
+                "corrections": [c.to_json() for c in s.corrections]}
+
+
+def format_status(t_s: float, statuses: list[AircraftStatus], spacing: list[str]) -> str:
+    parts = [f"T0+{t_s:7.1f}s"]
+    for s in statuses:
+        if s.error:
+            parts.append(f"{s.name}: FAILED")
+        elif not s.started:
+            parts.append(f"{s.name}: waiting")
+        elif s.ahead_s is None:
+            parts.append(f"{s.name}: en route")
+        else:
+            v = f" v={s.speed_cmd_mps:.1f}" if s.speed_cmd_mps is not None else ""
+            parts.append(f"{s.name}: {s.ahead_s:+6.1f}s{v}")
+    if spacing:
+        parts.append("spacing " + " ".join(spacing))
+    return " | ".join(parts)
+
+
+def circle_item(items: tuple[MissionItem, ...] | list[MissionItem], a: AircraftTiming) -> int | None:
+    """Index of the protection circle's loiter item: the timeline's, else the last loiter."""
+    if a.circle_seq is not None and 0 <= a.circle_seq < len(items):
+        return a.circle_seq
+    loiters = [i for i, it in enumerate(items) if it.command in (17, 18, 19, 31)]
+    return loiters[-1] if loiters else None
+
+
+class _Circle:
+    """One aircraft's flown-circle measurement and correction state."""
+
+    def __init__(self, a: AircraftTiming, am: AircraftMission, lap_s: float, tol: Tolerance,
+                 min_radius_m: float | None, max_corrections: int):
+        self.a, self.tol, self.min_radius_m = a, tol, min_radius_m
+        self.items = list(am.items)
+        self.seq = circle_item(self.items, a)
+        self.window = CircleWindow(a.center_lat_deg, a.center_lon_deg, settle_s=lap_s / 16.0,
+                                   keep_s=1.5 * lap_s, refit_s=lap_s / 24.0)
+        self.recent_s = lap_s / 6.0         # the newest stretch tried alone (RECOGNISE_ARC_RAD+)
+        self.relation = RadiusRelation()
+        self.left = max_corrections
+        self.busy = False
+        self.fit: FlownCircle | None = None       # steady one-lap fit of the circle flown now
+        self.held: FlownCircle | None = None      # the fit that recognised it on its circle
+
+    def decide(self, fit: FlownCircle) -> Correction | None:
+        if self.busy or self.left <= 0 or self.seq is None:
+            return None
+        return decide(fit, planned_radius_m=self.a.radius_m, item=self.items[self.seq],
+                      autopilot=self.a.autopilot, relation=self.relation, tol=self.tol,
+                      min_radius_m=self.min_radius_m)
+
+
+def _rewrite_loiter(client: MissionClient, pm: PlanMissions, am: AircraftMission, c: _Circle,
+                    corr: Correction) -> str:
+    """Rewrite the circle's loiter item on the vehicle (upload, read back, compare; the old
+    mission restored on failure) and restart it. '' on success, else what failed."""
+    items = list(c.items)
+    items[c.seq] = corrected_item(items[c.seq], corr, c.a.autopilot)
+    out = VehicleOutcome(am.name, client.sysid)
+    _run_vehicle_steps(replace(am, items=tuple(items)), client, pm, out, 3, lambda *_: None,
+                       threading.Event(), 0.0)
+    if out.status != "verified":
+        return f"rewrite not verified: {out.reason}; vehicle holds {out.holds}"
+    c.items = items
+    try:
+        set_mission_current(client, c.seq)
+    except ConvoyMavError as exc:
+        return f"rewritten, but not restarted: {exc}"
+    return ""
+
+
+class _Session:
+    """The connected fleet and everything measured on it; `start_fleet` drives it."""
+
+    def __init__(self, gs: GroundStation, pm: PlanMissions, found: dict, ft: FleetTiming, opts: dict):
+        self.pm, self.found, self.ft, self.o = pm, found, ft, opts
+        self.by_name = {a.name: a for a in ft.aircraft}
+        self.links = {a.name: found[a.sysid][0] for a in ft.aircraft}
+        self.clocks = {a.name: VehicleClock(self.links[a.name], a.sysid, opts["time_scale"]) for a in ft.aircraft}
+        self.tracks = {a.name: Track(a, ft) for a in ft.aircraft}
+        self.clients: dict[str, MissionClient] = {}
+        self.statuses = [AircraftStatus(a.name, a.sysid) for a in ft.aircraft]
+        self.st = {s.name: s for s in self.statuses}
+        self.t0: dict[str, float] = {}
+        self.threads: list[threading.Thread] = []
+        lap = opts["lap_s"] or ft.lap_s
+        mins = pm.plan.get("min_turn_radius_m")
+        ams = {am.name: am for am in pm.aircraft}
+        self.ams = ams
+        self.circles = {a.name: _Circle(a, ams[a.name], self.tracks[a.name].lap_s, opts["tolerance"],
+                                        float(mins) if mins else None, opts["max_corrections"])
+                        for a in ft.aircraft}
+        self.fleet_ref = FleetReference(opts["settle_s"] if opts["settle_s"] is not None else lap / 4.0,
+                                        opts["stale_s"] if opts["stale_s"] is not None else lap / 8.0)
+        self.speeds = {a.name: SpeedCommander(a, opts["speed_interval_s"], opts["speed_step_mps"])
+                       for a in ft.aircraft}
+        self.last_pos_t: dict[str, int] = {}
+
+    # -- connection -------------------------------------------------------------------------
+    def wait_clocks(self, position_rate_hz: float, timeouts: Timeouts, discover_timeout_s: float) -> None:
+        """Position stream asked for, every vehicle clock's rate measured, clients scaled to it."""
+        for a in self.ft.aircraft:
+            self.links[a.name].send(lambda mav, a=a: mav.command_long_send(
+                a.sysid, self.found[a.sysid][1].compid, 511, 0, 33, 1e6 / position_rate_hz, 0, 0, 0, 0, 0))
+        deadline = time.monotonic() + discover_timeout_s + 2.0
+        # every clock sampled each round (now_s starts its rate measurement): no short-circuit
+        while (any([c.now_s() is None for c in self.clocks.values()])
+               or any(not c.settled for c in self.clocks.values())) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        for a in self.ft.aircraft:
+            if self.clocks[a.name].now_s() is None:
+                raise LinkError(f"sysid {a.sysid}: no time_boot_ms (SYSTEM_TIME / GLOBAL_POSITION_INT) "
+                                f"received; cannot keep the schedule in vehicle time")
+        # retries worth the same vehicle time on a sped-up fleet (link.start docstring)
+        self.clients = {a.name: MissionClient(self.found[a.sysid][0], a.sysid, self.found[a.sysid][1].compid,
+                                              scaled_timeouts(timeouts, self.clocks[a.name].rate))
+                        for a in self.ft.aircraft}
+        # the stream request again, acknowledged this time (sent once on a lossy link it may be
+        # lost; not fatal: the vehicle's default rate still times it, only coarser)
+        for a in self.ft.aircraft:
+            try:
+                self.clients[a.name].command(511, (33, 1e6 / position_rate_hz), "MAV_CMD_SET_MESSAGE_INTERVAL")
+            except ConvoyMavError:
+                pass
+
+    def since_t0(self, name: str) -> float:
+        return self.clocks[name].now_s() - self.t0[name]
+
+    def info(self, name: str):
+        return self.found[self.by_name[name].sysid][1]
+
+    # -- start ------------------------------------------------------------------------------
+    def start(self, start_mode: str, arm_timeout_s: float) -> None:
+        """T0 on each vehicle's own clock: common start arms all, then all into AUTO at once;
+        the scheduled start prepares each (ArduPlane: AUTO on the ground) and starts it later."""
+        names = list(self.by_name)
+        if start_mode == "common":
+            errs = _all_at_once(names, lambda n: _arm_in_place(self.clients[n], self.info(n), self.by_name[n],
+                                                               arm_timeout_s))
+            if errs:
+                raise LinkError("; ".join(f"{n}: {e}" for n, e in errs.items()) + " (no aircraft was started; "
+                                "any that armed are still on the ground)")
+            self.t0 = {n: self.clocks[n].now_s() for n in names}
+            errs = _all_at_once(names, lambda n: _switch_to_mission(self.clients[n], self.by_name[n]))
+            for n in names:
+                self.st[n].started, self.st[n].error = n not in errs, errs.get(n, "")
+        else:
+            prep_errors = []
+            for n in names:
+                try:
+                    _prepare_one(self.clients[n], self.info(n), self.by_name[n])
+                except ConvoyMavError as exc:
+                    prep_errors.append(str(exc))
+            if prep_errors:
+                raise LinkError("; ".join(prep_errors) + " (no aircraft was started)")
+            self.t0 = {n: self.clocks[n].now_s() for n in names}   # a delayed one starts later on it
+        for n in names:
+            self.st[n].t0_vehicle_s = self.t0[n]
+
+    def spawn(self, name: str, what: Callable[[], None], flag: str | None) -> None:
+        def act():
+            try:
+                what()
+                if flag:
+                    setattr(self.st[name], flag, True)
+            except ConvoyMavError as exc:
+                self.st[name].error = str(exc)
+        th = threading.Thread(target=act, daemon=True, name=f"{flag or 'action'} {name}")
+        th.start()
+        self.threads.append(th)
+
+    # -- measuring --------------------------------------------------------------------------
+    def sample(self, a: AircraftTiming, report: StartReport, correct: bool) -> bool:
+        """Take the aircraft's newest position, if new; True when it is on its circle."""
+        s, c = self.st[a.name], self.circles[a.name]
+        pos = self.links[a.name].latest(a.sysid, "GLOBAL_POSITION_INT", max_age_s=2.0)
+        if pos is None or self.last_pos_t.get(a.name) == pos.time_boot_ms:
+            return False
+        self.last_pos_t[a.name] = pos.time_boot_ms
+        t_s = pos.time_boot_ms / 1000.0 - self.t0[a.name]        # the sample's own vehicle time
+        lat, lon = pos.lat / 1e7, pos.lon / 1e7
+        # on its loiter item: a transit leg may cross the circle, and must not be measured
+        cur = self.links[a.name].latest(a.sysid, "MISSION_CURRENT")
+        on_item = c.seq is None or (cur is not None and cur.seq >= c.seq)
+        e, n = c.window.add(t_s, lat, lon, on_item)
+        s.radial_error_m = math.hypot(e, n) - a.radius_m
+        tol = self.o["tolerance"]
+        fit = c.window.measure(t_s, tol.rms_limit_m, recent_s=c.recent_s)
+        if fit is not None and fit.steady(tol.rms_limit_m(fit.radius_m), tol.min_arc_rad, tol.max_drift_m):
+            s.flown = c.fit = fit
+            if correct:
+                self.maybe_correct(a, fit, t_s)
+        # on its circle: from the flown geometry (never the planned radius), then held while
+        # it flies the loiter item
+        if not on_item:
+            c.held = None
+        elif c.window.on_circle(fit, max_rms_m=tol.rms_limit_m(fit.radius_m) if fit else 0.0,
+                                min_arc_rad=RECOGNISE_ARC_RAD,
+                                off_tol_m=self.o["on_circle_tol"] * (fit.radius_m if fit else 0.0)):
+            c.held = fit
+        on_circle = c.held is not None
+        fit = fit or c.held                 # after a rewrite: the centre measured before it
+        ft = self.ft
+        if ft.convoy_lat_deg is not None and ft.convoy_radius_m:
+            gap = distance_m(lat, lon, ft.convoy_lat_deg, ft.convoy_lon_deg) - ft.convoy_radius_m
+            # entries are timed on the circle's loiter item (from the timeline, else the
+            # mission's last loiter) or, without one, once the track is a steady circle
+            timed = on_item and (c.seq is not None or on_circle)
+            if timed and s._last is not None and s._last[1] > 0 >= gap and t_s > s._last[0]:
+                f = s._last[1] / (s._last[1] - gap)     # crossing interpolated between the samples
+                s.entries_s.append(s._last[0] + f * (t_s - s._last[0]))
+            s._last = (t_s, gap)
+        if not on_circle:
+            s.ahead_s = None                            # still en route to its circle
+            self.fleet_ref.update(a.name, t_s, None)
+            return False
+        s.ahead_s = self.tracks[a.name].ahead_s(flown_angle(e, n, fit), t_s)
+        self.fleet_ref.update(a.name, t_s, s.ahead_s)
+        report.samples.append((t_s, a.name, s.ahead_s))
+        return True
+
+    def maybe_correct(self, a: AircraftTiming, fit: FlownCircle, t_s: float) -> None:
+        c = self.circles[a.name]
+        corr = c.decide(fit)
+        if corr is None:
+            return
+        c.busy = True
+        c.left -= 1
+        s = self.st[a.name]
+
+        def work():
+            err = ""
+            try:
+                err = _rewrite_loiter(self.clients[a.name], self.pm, self.ams[a.name], c, corr)
+            except ConvoyMavError as exc:
+                err = str(exc)
+            finally:
+                c.window.restart(self.since_t0(a.name))     # measure the new circle afresh
+                c.fit = None
+                c.busy = False
+            s.corrections.append(CircleCorrection(t_s, corr.old_radius_m, corr.new_radius_m,
+                                                  math.hypot(corr.center_shift_east_m, corr.center_shift_north_m),
+                                                  corr.reason, not err, err))
+            out = self.o["out"]
+            print(f"{a.name}: {corr.reason}: loiter item {c.seq} "
+                  + (f"rewritten {corr.old_radius_m:g} -> {corr.new_radius_m:g} m" if not err else f"NOT corrected: {err}"),
+                  file=out, flush=True)
+        th = threading.Thread(target=work, daemon=True, name=f"correct {a.name}")
+        th.start()
+        self.threads.append(th)
+
+    def retime(self, report: StartReport) -> None:
+        """Spacing re-timed for the lap actually flown: every track at one instant, one lap."""
+        laps = [c.fit.lap_s for c in self.circles.values() if c.fit is not None and not c.busy]
+        cur = next(iter(self.tracks.values())).lap_s
+        lap = fleet_lap_s(laps, cur)
+        if lap is None:
+            return
+        now = min(self.since_t0(n) for n in self.tracks)
+        for tr in self.tracks.values():
+            tr.retime(lap, now)
+        report.retimed_lap_s = lap
+
+    # -- phase keeping ----------------------------------------------------------------------
+    def keep_phase(self, fresh: list[AircraftTiming], report: StartReport, horizon_s: float) -> None:
+        now = {a.name: self.since_t0(a.name) for a in self.ft.aircraft
+               if self.st[a.name].started and not self.st[a.name].error}
+        # "with respect to the other UAVs" (section IV): the spacing is what matters, so the
+        # reference is the fleet's (settled, fresh) median timing error
+        ref = self.fleet_ref.reference_s(now) if self.o["phase_reference"] == "fleet" else 0.0
+        for a in fresh:
+            s, sc = self.st[a.name], self.speeds[a.name]
+            if ref is None or not self.fleet_ref.settled(a.name, now[a.name]):
+                want = a.airspeed_mps      # no reference yet, or still joining
+            else:
+                want = phase_speed_mps(a, s.ahead_s - ref, horizon_s, self.o["deadband_s"])
+            v = sc.next_mps(want, now[a.name])
+            if v is None:
+                continue
+            s.speed_cmd_mps = v
+            report.speed_commands.append((now[a.name], a.name, v))
+
+            def send(name=a.name, v=v):
+                try:
+                    change_speed(self.clients[name], v)
+                    self.speeds[name].done(v, True)
+                except ConvoyMavError:
+                    self.speeds[name].done(v, False)   # lost on the link: the next sample asks again
+                    self.st[name].speed_failures += 1
+            th = threading.Thread(target=send, daemon=True, name=f"speed {a.name}")
+            th.start()
+            self.threads.append(th)
+
+    def status_line(self) -> str:
+        spacing = []
+        order = sorted((a for a in self.ft.aircraft if a.first_entry_s is not None), key=lambda a: a.first_entry_s)
+        for a, b in zip(order, order[1:]):
+            sa, sb = self.st[a.name].ahead_s, self.st[b.name].ahead_s
+            if sa is not None and sb is not None:
+                spacing.append(f"{a.name}>{b.name} {b.first_entry_s - a.first_entry_s + sa - sb:.1f}s")
+        return format_status(self.since_t0(self.ft.aircraft[0].name), self.statuses, spacing)
+
+    def finish(self, keep_phase: bool, timeouts: Timeouts) -> None:
+        for th in self.threads:
+            th.join(timeout=5.0 if not th.name.startswith("correct") else 30.0)
+        if keep_phase:      # leave them at their planned airspeed, not a correction
+            for a in self.ft.aircraft:
+                sc = self.speeds[a.name]
+                if sc.changed and sc.sent_mps != a.airspeed_mps or sc.failures:
+                    try:        # the last word: retried as long as a mission item would be
+                        change_speed(self.clients[a.name], a.airspeed_mps, retries=timeouts.retries)
+                    except ConvoyMavError:
+                        pass
+
+
+def _check_args(pm: PlanMissions, start_mode: str, keep_phase: bool, phase_reference: str,
+                delays_s: dict[str, float], correct_circle: bool | None) -> bool:
+    """Refuse contradictory options before anything is sent; returns correct_circle resolved."""
+    if phase_reference not in ("fleet", "plan"):
+        raise LinkError(f"phase_reference {phase_reference!r}: expected 'fleet' or 'plan'")
+    if start_mode not in START_MODES:
+        raise LinkError(f"--start {start_mode!r}: expected one of {', '.join(START_MODES)}")
+    if start_mode == "common" and keep_phase:
+        raise LinkError("--start common steers nothing after T0; it cannot be combined with --keep-phase")
+    if start_mode == "common" and correct_circle:
+        raise LinkError("--start common corrects nothing after T0; it cannot be combined with circle correction")
+    if start_mode == "common" and (pm.plan.get("missions") or {}).get("timing", "mission") != "mission":
+        raise LinkError("--start common flies the missions' own timing; this plan releases its aircraft "
+                        "from the ground (plan --timing release): use the scheduled start")
+    unknown = sorted(set(delays_s) - {a.name for a in pm.aircraft})
+    if unknown:
+        raise LinkError(f"--delay {unknown[0]}: not an aircraft of the plan")
+    if start_mode == "common" and any(delays_s.values()):
+        raise LinkError("--start common starts every aircraft at one instant; a late start needs the "
+                        "scheduled start")
+    return start_mode == "scheduled" if correct_circle is None else correct_circle
+
+
+def start_fleet(plan_dir: str | Path, connections: list[str], *, sysid_map: dict[str, int] | None = None,
+                signing_key: bytes | None = None, duration_s: float | None = None,
+                keep_phase: bool = False, time_scale: float | None = None,
+                horizon_s: float | None = None, deadband_s: float = 0.3, on_circle_tol: float = 0.25,
+                phase_reference: str = "fleet", arm_timeout_s: float = 10.0,
+                settle_s: float | None = None, stale_s: float | None = None,
+                speed_step_mps: float = 1.0, speed_interval_s: float = 1.0,
+                delays_s: dict[str, float] | None = None, status_period_s: float = 1.0,
+                position_rate_hz: float = 20.0, out=None, stop: threading.Event | None = None,
+                discover_timeout_s: float = 5.0, timeouts: Timeouts = Timeouts(),
+                on_message: Callable | None = None, start_mode: str = "scheduled",
+                correct_circle: bool | None = None, tolerance: Tolerance = Tolerance(),
+                max_corrections: int = 4) -> StartReport:
+    """Start each aircraft at its scheduled offset, measure and correct its circle, and monitor
+    (and with keep_phase, keep) its phase; return what was measured.
+
+    start_mode: "scheduled" (default) starts each aircraft at its offset from plan.json;
+    "common" arms every aircraft normally, then switches all to their missions at one instant
+    (T0) and steers nothing afterwards: how an operator without this tool would fly the missions,
+    so the missions' own timing is judged alone (keep_phase and correct_circle must be off;
+    needs mission timing).
+    correct_circle: rewrite a loiter flown off the plan beyond `tolerance` (module docstring);
+    None = on for the scheduled start, off for the common one.
+    duration_s: monitoring length in VEHICLE seconds after T0 (None: until Ctrl-C or `stop`).
+    delays_s: extra start delay (vehicle s) per aircraft name (e.g. to rehearse a late starter).
+    phase_reference: "fleet" (default) keeps each aircraft's timing error relative to the fleet's
+    median, i.e. the entry spacing; "plan" holds each to the plan's absolute clock.
+    on_circle_tol: the newest sample is on the fitted circle within this fraction of its radius.
+    settle_s / stale_s: an aircraft counts in the fleet reference, and is corrected, once it has
+    been on its circle this long (vehicle s; default a quarter lap), with a position sample no
+    older than stale_s (default an eighth of a lap); see FleetReference.
+    speed_step_mps / speed_interval_s: rate limit of speed commands (see SpeedCommander).
+    on_message(msg): called with every message received (e.g. a telemetry recorder).
+    Ctrl-C ends monitoring and leaves the aircraft flying their missions (loitering on their
+    circles); if keep-phase changed an airspeed, the planned airspeed is restored.
+    """
+    out = out if out is not None else sys.stdout
+    pm = load_plan_missions(plan_dir)
+    delays_s = delays_s or {}
+    correct = _check_args(pm, start_mode, keep_phase, phase_reference, delays_s, correct_circle)
+    opts = {"time_scale": time_scale, "lap_s": None, "settle_s": settle_s, "stale_s": stale_s,
+            "speed_interval_s": speed_interval_s, "speed_step_mps": speed_step_mps, "tolerance": tolerance,
+            "max_corrections": max_corrections, "on_circle_tol": on_circle_tol, "deadband_s": deadband_s,
+            "phase_reference": phase_reference, "out": out}
+    with GroundStation(connections, signing_key=signing_key, on_message=on_message) as gs:
+        discovered = None
+        if all(a.sysid is None for a in pm.aircraft) and not sysid_map:
+            discovered = sorted(gs.discover(timeout_s=min(3.0, discover_timeout_s)))
+        mapping = resolve_mapping(pm, sysid_map or {}, discovered)
+        found = gs.require(mapping.values(), timeout_s=discover_timeout_s)
+        ft = timing_from_plan(pm.plan, mapping)
+        problems = [f"{a.name} (sysid {a.sysid}): HEARTBEAT autopilot is {found[a.sysid][1].autopilot_name}, "
+                    f"the plan is for {a.autopilot}" for a in ft.aircraft
+                    if found[a.sysid][1].autopilot != DIALECT_AUTOPILOT[a.autopilot]]
+        if problems:
+            raise PrecheckError("; ".join(problems) + " (nothing was sent)")
+        ses = _Session(gs, pm, found, ft, opts)
+        report = StartReport(ses.statuses, ft.lap_s, {a.name: a.first_entry_s for a in ft.aircraft},
+                             start_mode=start_mode, keep_phase=keep_phase, correct_circle=correct,
+                             tolerance=tolerance)
+        ses.wait_clocks(position_rate_hz, timeouts, discover_timeout_s)
+        ses.start(start_mode, arm_timeout_s)
+        _monitor(ses, report, stop or threading.Event(), duration_s=duration_s, keep_phase=keep_phase,
+                 correct=correct, start_mode=start_mode, delays_s=delays_s, arm_timeout_s=arm_timeout_s,
+                 horizon_s=horizon_s if horizon_s is not None else ft.lap_s, status_period_s=status_period_s,
+                 timeouts=timeouts, out=out)
+    return report
+
+
+def _monitor(ses: _Session, report: StartReport, stop: threading.Event, *, duration_s, keep_phase: bool,
+             correct: bool, start_mode: str, delays_s: dict, arm_timeout_s: float, horizon_s: float,
+             status_period_s: float, timeouts: Timeouts, out) -> None:
+    """The loop after T0: start and release on schedule, measure, correct, keep phase, print."""
+    ft, st = ses.ft, ses.st
+    to_start = {} if start_mode == "common" else {a.name: a.start_s + delays_s.get(a.name, 0.0)
+                                                  for a in ft.aircraft}
+    to_release = {a.name: a.release_s + delays_s.get(a.name, 0.0) for a in ft.aircraft
+                  if a.release_s is not None and a.release_seq is not None}
+    tty = hasattr(out, "isatty") and out.isatty()
+    last_print = -1e9
+    reported: set[str] = set()
+    try:
+        while not stop.is_set():
+            # a vehicle that refused: its reason once, on its own line, and no more attempts for it
+            for s in ses.statuses:
+                if s.error and s.name not in reported:
+                    reported.add(s.name)
+                    print(("\r\033[K" if tty else "") + f"{s.name} (sysid {s.sysid}): {s.error}", file=out, flush=True)
+                    to_release.pop(s.name, None)
+            if reported and len(reported) == len(ses.statuses):
+                break                   # every aircraft refused: nothing left to monitor
+            for name in list(to_start):
+                if ses.since_t0(name) >= to_start[name]:
+                    del to_start[name]
+                    a = ses.by_name[name]
+                    ses.spawn(name, lambda a=a: _start_one(ses.clients[a.name], ses.info(a.name), a, arm_timeout_s),
+                              "started")
+            for name in list(to_release):
+                if st[name].started and ses.since_t0(name) >= to_release[name]:
+                    del to_release[name]
+                    ses.spawn(name, lambda n=name: ses.clients[n].set_current(ses.by_name[n].release_seq), "released")
+            fresh = [a for a in ft.aircraft if st[a.name].started and not st[a.name].error
+                     and ses.sample(a, report, correct)]
+            ses.retime(report)
+            if keep_phase and fresh:
+                ses.keep_phase(fresh, report, horizon_s)
+            if time.monotonic() - last_print >= status_period_s:
+                last_print = time.monotonic()
+                line = ses.status_line()
+                print(("\r" + line + "\033[K") if tty else line, file=out, end="" if tty else "\n", flush=True)
+            if duration_s is not None and not to_start and not to_release \
+                    and min(ses.since_t0(a.name) for a in ft.aircraft) >= duration_s:
+                break
+            # sleep to the next scheduled action if it is sooner (at 20x, 20 ms is 0.4 s)
+            due = [(to_start[n] - ses.since_t0(n)) / ses.clocks[n].rate for n in to_start]
+            due += [(to_release[n] - ses.since_t0(n)) / ses.clocks[n].rate for n in to_release if st[n].started]
+            time.sleep(max(0.0, min([0.02, *due])))
+    except KeyboardInterrupt:
+        report.interrupted = True
+    finally:
+        ses.finish(keep_phase, timeouts)
+        line = ses.status_line()           # the final state, after any correction messages
+        print(("\r" + line + "\033[K\n") if tty else line, file=out, flush=True)
+        if report.interrupted:
+            print("monitoring stopped; the aircraft keep flying their missions (loitering on "
+                  "their circles)", file=out)

@@ -1,0 +1,133 @@
+"""Phase keeping by time (paper section IV: the i-th UAV enters the convoy circle at i*lap/N,
+kept "by slowing down and speeding up with respect to the other UAVs"). Pure, no sockets.
+
+Phase error is a time: ahead_s = seconds the aircraft is ahead of its planned point on its
+circle (`schedule.Track.ahead_s`), from its angle about the centre of the circle it really FLIES
+(`flown_angle`: the fitted centre, `circle.FlownCircle`), so an aircraft on a circle off the
+plan's centre is not steered by the offset. The spacing is re-timed for the lap actually flown
+(`fleet_lap_s`, then `Track.retime` on every aircraft at one instant). Keep-phase commands
+v = v_plan * (1 - (ahead_s - ref_s) / horizon_s) within the aircraft's airspeed limits, ref_s
+being the fleet's median error (`FleetReference`) or 0 for the plan's absolute clock;
+`SpeedCommander` limits and orders the DO_CHANGE_SPEED commands on a lossy link.
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+import threading
+from dataclasses import dataclass
+
+from convoy_mav.control.circle import FlownCircle
+from convoy_mav.control.schedule import AircraftTiming
+
+TWO_PI = 2.0 * math.pi
+
+
+def flown_angle(east_m: float, north_m: float, fit: FlownCircle | None) -> float:
+    """Angle (rad, ENU, [0, 2pi)) of a position (metres about the planned centre) about the
+    flown circle's centre (the planned centre while nothing is measured)."""
+    ce, cn = (fit.center_east_m, fit.center_north_m) if fit is not None else (0.0, 0.0)
+    return math.atan2(north_m - cn, east_m - ce) % TWO_PI
+
+
+def fleet_lap_s(measured_laps_s: list[float], planned_lap_s: float, min_change: float = 0.005) -> float | None:
+    """The lap to re-time the fleet's spacing to: the median lap measured on the aircraft's
+    steady circles (one circle per plan, so one lap: the median is robust to one aircraft still
+    settling), or None when there is none or it is within `min_change` (relative) of the lap
+    the tracks already use."""
+    laps = [x for x in measured_laps_s if x > 0 and math.isfinite(x)]
+    if not laps:
+        return None
+    lap = statistics.median(laps)
+    return lap if abs(lap - planned_lap_s) > min_change * planned_lap_s else None
+
+
+@dataclass
+class _Sample:
+    t_s: float          # the sample's own vehicle time, s after T0
+    ahead_s: float
+    joined_s: float     # first sample of the current uninterrupted stretch on the circle
+
+
+class FleetReference:
+    """The fleet's timing reference for phase keeping (paper section IV: spacing is kept "with
+    respect to the other UAVs", so what matters is each aircraft's error against the others).
+
+    Only aircraft that are *settled* count: on their circle for at least `settle_s` without a
+    break. Right after a join the aircraft is still turning onto the circle (ahead_s from its
+    angle is meaningless then), and an aircraft that joined a lap late wraps to an error of
+    either sign; letting it into the median would steer early joiners against it.
+    Only *fresh* samples count: an aircraft whose GLOBAL_POSITION_INT has not come through for
+    more than `stale_s` (lossy link, or its stream rate request was lost) would pull the median
+    towards where it was, not where it is.
+    The reference exists only with at least `min_aircraft` settled fresh aircraft (2: one alone
+    has no "other UAVs"); until then no aircraft is corrected (it flies the planned airspeed), so
+    the first aircraft to join is not driven by the plan's absolute clock and then against a
+    reference that jumps as the others arrive."""
+
+    def __init__(self, settle_s: float, stale_s: float, min_aircraft: int = 2):
+        self.settle_s, self.stale_s, self.min_aircraft = settle_s, stale_s, min_aircraft
+        self._last: dict[str, _Sample] = {}
+
+    def update(self, name: str, t_s: float, ahead_s: float | None) -> None:
+        """A new sample (ahead_s None: not on its circle, which ends the settled stretch)."""
+        if ahead_s is None:
+            self._last.pop(name, None)
+            return
+        prev = self._last.get(name)
+        joined = prev.joined_s if prev is not None and t_s - prev.t_s <= self.stale_s else t_s
+        self._last[name] = _Sample(t_s, ahead_s, joined)
+
+    def settled(self, name: str, now_s: float) -> bool:
+        s = self._last.get(name)
+        return s is not None and now_s - s.t_s <= self.stale_s and s.t_s - s.joined_s >= self.settle_s
+
+    def reference_s(self, now_s: dict[str, float]) -> float | None:
+        """Median ahead_s of the settled fresh aircraft (`now_s`: each one's vehicle time after
+        T0), or None while fewer than min_aircraft qualify."""
+        on = [s.ahead_s for n, s in self._last.items() if n in now_s and self.settled(n, now_s[n])]
+        return statistics.median(on) if len(on) >= self.min_aircraft else None
+
+
+class SpeedCommander:
+    """One aircraft's DO_CHANGE_SPEED commands: at most one in flight (a retried older command
+    must not land after a newer one), at most one per `min_interval_s` of vehicle time, and each
+    step at most `max_step_mps` from the last one sent (rate limit: phase keeping nudges the
+    airspeed; a single noisy sample must not slam it from limit to limit). A command that is
+    never acknowledged on a lossy link is not fatal: the next sample sends the speed again."""
+
+    def __init__(self, a: AircraftTiming, min_interval_s: float, max_step_mps: float):
+        self.a, self.min_interval_s, self.max_step_mps = a, min_interval_s, max_step_mps
+        self.sent_mps: float = a.airspeed_mps        # what the aircraft flies (believed)
+        self.changed = False                          # any command accepted
+        self.last_t_s = -1e9
+        self.busy = False
+        self.failures = 0
+        self.lock = threading.Lock()
+
+    def next_mps(self, want_mps: float, t_s: float) -> float | None:
+        """The speed to send now towards `want_mps`, or None (nothing to send now)."""
+        with self.lock:
+            if self.busy or t_s - self.last_t_s < self.min_interval_s or abs(want_mps - self.sent_mps) < 0.2:
+                return None
+            step = max(-self.max_step_mps, min(self.max_step_mps, want_mps - self.sent_mps))
+            self.busy, self.last_t_s = True, t_s
+            return round(self.sent_mps + step, 1)
+
+    def done(self, v_mps: float, ok: bool) -> None:
+        with self.lock:
+            self.busy = False
+            if ok:
+                self.sent_mps, self.changed = v_mps, True
+            else:
+                self.failures += 1
+                self.last_t_s = -1e9      # try again at the next sample
+
+
+def phase_speed_mps(a: AircraftTiming, ahead_s: float, horizon_s: float, deadband_s: float) -> float:
+    """Airspeed that removes `ahead_s` of timing error over about `horizon_s`, within limits
+    (paper section IV: keep the entry spacing by slowing down and speeding up)."""
+    dt = ahead_s if abs(ahead_s) > deadband_s else 0.0
+    v = a.airspeed_mps * (1.0 - dt / horizon_s)
+    return round(min(a.airspeed_max_mps, max(a.airspeed_min_mps, v)), 1)
