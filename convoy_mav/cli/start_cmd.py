@@ -31,6 +31,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="vehicle seconds per wall second (default: measured from the vehicles' clocks)")
     p.add_argument("--delay", action="append", default=[], metavar="NAME=S",
                    help="start NAME S vehicle seconds late (rehearsal of a late starter); repeatable")
+    p.add_argument("--no-correct", action="store_true",
+                   help="measure each flown circle but never rewrite a loiter item in flight (default: "
+                        "correct a circle off the plan by more than 3 m in radius or 5 m in centre)")
 
 
 def _delays(items: list[str]) -> dict[str, float]:
@@ -63,7 +66,8 @@ def run(args: argparse.Namespace) -> int:
     key = parse_signing_key(args.signing_key) if args.signing_key is not None else None
     report = start_fleet(args.plan_dir, args.connect, sysid_map=parse_map(args.map), signing_key=key,
                          duration_s=args.duration, keep_phase=args.keep_phase, time_scale=args.time_scale,
-                         phase_reference=args.phase_reference, delays_s=_delays(args.delay))
+                         phase_reference=args.phase_reference, delays_s=_delays(args.delay),
+                         correct_circle=not args.no_correct)
     for a, b, planned, measured in report.entry_spacing():
         print(f"entry spacing {a} -> {b}: planned {planned:.1f} s, measured {measured:.1f} s")
     failed = [s for s in report.statuses if s.error]

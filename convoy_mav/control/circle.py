@@ -186,14 +186,17 @@ class CircleWindow:
             fit = measure_circle(t, e, n)
         except ValueError:                # a straight stretch: no circle (yet)
             fit = None
-        if (fit is None or fit.rms_residual_m > rms_limit_m(fit.radius_m)) and recent_s:
-            k = t >= t[-1] - recent_s
-            if k.sum() >= min_samples and not k.all():
-                try:
-                    rec = measure_circle(t[k], e[k], n[k])
-                except ValueError:
-                    rec = None
-                if rec is not None and rec.rms_residual_m <= rms_limit_m(rec.radius_m):
+        k = t >= t[-1] - recent_s if recent_s else np.ones(t.size, dtype=bool)
+        if k.sum() >= min_samples and not k.all():
+            try:
+                rec = measure_circle(t[k], e[k], n[k])
+            except ValueError:
+                rec = None
+            # the older samples fit worse than the recent ones alone: they are not on this
+            # circle (a fit through the approach and the circle is a big loose circle whose own
+            # radius would excuse its residual, so the residuals are compared, not limited)
+            if rec is not None and rec.rms_residual_m <= rms_limit_m(rec.radius_m):
+                if fit is None or fit.rms_residual_m > 2.0 * rec.rms_residual_m + 0.5:
                     while self._pts and self._pts[0][0] < rec.t_from_s:
                         self._pts.popleft()
                     fit = rec
@@ -201,13 +204,14 @@ class CircleWindow:
         return fit
 
     def on_circle(self, fit: FlownCircle | None, *, max_rms_m: float, min_arc_rad: float,
-                  off_tol_m: float) -> bool:
+                  off_tol_m: float, on_tol_m: float | None = None) -> bool:
         """On its circle: its track fits a steady circle about the loiter's centre (within
         off_tol_m of it: the turn that joins the circle fits a circle too, about another centre),
-        and the newest sample lies on it."""
+        and the newest sample lies on it (within on_tol_m; default max_rms_m)."""
         if fit is None or self.last_en is None or self.joined_s is None:
             return False
         if not fit.steady(max_rms_m, min_arc_rad) or fit.center_offset_m > off_tol_m:
             return False
         e, n = self.last_en
-        return abs(math.hypot(e - fit.center_east_m, n - fit.center_north_m) - fit.radius_m) <= off_tol_m
+        on_tol_m = max_rms_m if on_tol_m is None else on_tol_m
+        return abs(math.hypot(e - fit.center_east_m, n - fit.center_north_m) - fit.radius_m) <= on_tol_m

@@ -5,9 +5,10 @@ aircraft[i].radius_m and centre) by more than a stated tolerance (`Tolerance`: r
 5 m by default), the loiter item is rewritten:
 
 - radius: commanded radius for the flown radius wanted, from the flown/commanded relation
-  measured on this aircraft. With one measurement the relation is taken proportional
-  (ArduPlane flies R x EAS2TAS^2 plus a few metres of L1 offset, so flown/commanded is nearly
-  constant for one altitude); with two commanded radii measured, the line through the last two.
+  measured on this aircraft. With one measurement: ArduPlane flies R x EAS2TAS^2 plus an L1
+  offset, so the gain is EAS2TAS^2 at the loiter's altitude (`arduplane_gain`) and the offset
+  is what was measured; PX4 (no such scaling known here): proportional. With two commanded
+  radii measured, the line through the last two.
   Rounded as the autopilot stores it (`stored_radius_m`): ArduPlane NAV_LOITER_UNLIM /
   LOITER_TO_ALT whole metres, LOITER_TURNS whole metres up to 255 m and 10 m steps above (8-bit
   storage, AP_Mission), PX4 a float. Never below the plan's `min_turn_radius_m` floor.
@@ -22,6 +23,7 @@ from dataclasses import dataclass, field, replace
 
 from convoy_mav.control.circle import FlownCircle
 from convoy_mav.geo import enu2geodetic
+from convoy_mav.missions.build import eas2tas_isa
 from convoy_mav.missions.items import MissionItem
 
 NAV_LOITER_UNLIM = 17
@@ -39,11 +41,12 @@ class Tolerance:
     center_m: float = 5.0
     # a measurement counts only for a steady circle: rms residual at most max_rms_m metres or
     # max_rms_frac of the radius, whichever is more (in wind a loiter is not a perfect circle),
-    # over at least min_arc_rad (about one lap)
+    # over at least min_arc_rad (three quarters of a lap: a 20 % wrong circle is measured,
+    # corrected, re-measured and corrected again within three laps of joining)
     max_rms_m: float = 3.0
     max_rms_frac: float = 0.05
-    min_arc_rad: float = 0.95 * 2.0 * math.pi
-    max_drift_m: float = 1.0      # newer and older half of the window agree on the radius
+    min_arc_rad: float = 0.75 * 2.0 * math.pi
+    max_drift_m: float = 2.5      # newer and older half of the window agree on the radius (m)
 
     def rms_limit_m(self, radius_m: float) -> float:
         return max(self.max_rms_m, self.max_rms_frac * radius_m)
@@ -100,20 +103,30 @@ class RadiusRelation:
     def add(self, commanded_m: float, flown_m: float) -> None:
         self.pairs = [p for p in self.pairs if p[0] != commanded_m] + [(commanded_m, flown_m)]
 
-    def commanded_for(self, flown_m: float) -> float:
-        """Commanded radius expected to fly `flown_m` (needs at least one pair)."""
+    def commanded_for(self, flown_m: float, gain: float | None = None) -> float:
+        """Commanded radius expected to fly `flown_m` (needs at least one pair). With one pair:
+        flown = gain x commanded + offset, the offset measured (ArduPlane: gain EAS2TAS^2, the
+        offset L1's), or flown proportional to commanded when no gain is known."""
         (c1, f1) = self.pairs[-1]
         if len(self.pairs) >= 2:
             c0, f0 = self.pairs[-2]
             slope = (f1 - f0) / (c1 - c0)
-            if 0.5 <= slope <= 2.0:           # a plausible local gain; else the ratio below
+            if 0.5 <= slope <= 2.0:           # a plausible local gain; else one pair below
                 return c1 + (flown_m - f1) / slope
+        if gain:
+            return c1 + (flown_m - f1) / gain
         return c1 * flown_m / f1
+
+
+def arduplane_gain(alt_amsl_m: float) -> float:
+    """d(flown)/d(commanded) of an ArduPlane loiter: EAS2TAS^2 at the loiter's altitude above sea
+    level (AP_L1_Control::loiter_radius with NAVL1_LIM_BANK 0; standard atmosphere)."""
+    return eas2tas_isa(alt_amsl_m) ** 2
 
 
 def decide(fit: FlownCircle, *, planned_radius_m: float, item: MissionItem, autopilot: str,
            relation: RadiusRelation, tol: Tolerance = Tolerance(),
-           min_radius_m: float | None = None) -> Correction | None:
+           min_radius_m: float | None = None, gain: float | None = None) -> Correction | None:
     """The correction to make after measuring `fit` while `item` was flown, or None.
 
     `fit` is about the planned centre (its centre offset is the flown centre's error). The
@@ -129,7 +142,7 @@ def decide(fit: FlownCircle, *, planned_radius_m: float, item: MissionItem, auto
     new = old
     why = []
     if abs(err) > tol.radius_m:
-        want = relation.commanded_for(planned_radius_m)
+        want = relation.commanded_for(planned_radius_m, gain)
         want = min(2.0 * old, max(0.5 * old, want))        # one step never more than halves/doubles
         if min_radius_m:
             want = max(want, min_radius_m)

@@ -26,7 +26,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from convoy_mav.control.circle import CircleWindow, FlownCircle
-from convoy_mav.control.correct import (Correction, RadiusRelation, Tolerance, commanded_radius_of,
+from convoy_mav.control.correct import (Correction, RadiusRelation, Tolerance, arduplane_gain,
                                         corrected_item, decide)
 from convoy_mav.control.phase import (FleetReference, SpeedCommander, fleet_lap_s, flown_angle,
                                       phase_speed_mps)
@@ -43,8 +43,8 @@ from convoy_mav.link.upload import (AircraftMission, PlanMissions, VehicleOutcom
                                     load_plan_missions, resolve_mapping)
 from convoy_mav.missions.items import MissionItem
 
-# "on its circle" (phase keeping, entry timing): a steady fit over at least this arc, and the
-# newest sample within on_circle_tol x the fitted radius of it; then it stays on its circle as
+# "on its circle" (phase keeping, entry timing): a steady fit over at least this arc, centred
+# within on_circle_tol x its radius of the loiter's centre, the newest sample on it; then it stays on its circle as
 # long as it flies the loiter item (also while a rewritten loiter converges onto its new radius:
 # its angle about the centre, which is what phase keeping uses, stays meaningful)
 RECOGNISE_ARC_RAD = 0.25 * math.pi
@@ -99,6 +99,9 @@ class StartReport:
     correct_circle: bool = False
     tolerance: Tolerance = Tolerance()
     retimed_lap_s: float | None = None     # lap the spacing was last re-timed to (measured)
+    # after a re-timing: per aircraft (a planned convoy-disk entry, s after T0; the lap, s) of
+    # the timeline as re-timed, for judging the entries flown after it
+    retimed_entries: dict[str, tuple[float, float]] = field(default_factory=dict)
 
     def status(self, name: str) -> AircraftStatus:
         return next(s for s in self.statuses if s.name == name)
@@ -147,6 +150,18 @@ def circle_item(items: tuple[MissionItem, ...] | list[MissionItem], a: AircraftT
     return loiters[-1] if loiters else None
 
 
+def bank_limited_radius_m(plan: dict, a: AircraftTiming) -> float | None:
+    """The tightest circle the airframe turns at its bank limit and top airspeed (metres):
+    v_max^2 / (g tan(max_bank)) from plan.json's scenario; no correction commands less. (Not the
+    plan's turn radius, which adds a tracking margin the correction may use.)"""
+    sc = ((plan.get("scenario") or {}).get("aircraft") or {})
+    bank = sc.get("max_bank_deg")
+    if not bank:
+        return None
+    v = max(a.airspeed_max_mps, a.airspeed_mps)
+    return v * v / (9.80665 * math.tan(math.radians(float(bank))))
+
+
 class _Circle:
     """One aircraft's flown-circle measurement and correction state."""
 
@@ -163,13 +178,15 @@ class _Circle:
         self.busy = False
         self.fit: FlownCircle | None = None       # steady one-lap fit of the circle flown now
         self.held: FlownCircle | None = None      # the fit that recognised it on its circle
+        self.alt_amsl_m: float | None = None      # newest altitude on the loiter, m AMSL
 
     def decide(self, fit: FlownCircle) -> Correction | None:
         if self.busy or self.left <= 0 or self.seq is None:
             return None
+        gain = arduplane_gain(self.alt_amsl_m) if self.a.autopilot == "ardupilot" and self.alt_amsl_m else None
         return decide(fit, planned_radius_m=self.a.radius_m, item=self.items[self.seq],
                       autopilot=self.a.autopilot, relation=self.relation, tol=self.tol,
-                      min_radius_m=self.min_radius_m)
+                      min_radius_m=self.min_radius_m, gain=gain)
 
 
 def _rewrite_loiter(client: MissionClient, pm: PlanMissions, am: AircraftMission, c: _Circle,
@@ -206,11 +223,10 @@ class _Session:
         self.t0: dict[str, float] = {}
         self.threads: list[threading.Thread] = []
         lap = opts["lap_s"] or ft.lap_s
-        mins = pm.plan.get("min_turn_radius_m")
         ams = {am.name: am for am in pm.aircraft}
         self.ams = ams
         self.circles = {a.name: _Circle(a, ams[a.name], self.tracks[a.name].lap_s, opts["tolerance"],
-                                        float(mins) if mins else None, opts["max_corrections"])
+                                        bank_limited_radius_m(pm.plan, a), opts["max_corrections"])
                         for a in ft.aircraft}
         self.fleet_ref = FleetReference(opts["settle_s"] if opts["settle_s"] is not None else lap / 4.0,
                                         opts["stale_s"] if opts["stale_s"] is not None else lap / 8.0)
@@ -305,6 +321,8 @@ class _Session:
         cur = self.links[a.name].latest(a.sysid, "MISSION_CURRENT")
         on_item = c.seq is None or (cur is not None and cur.seq >= c.seq)
         e, n = c.window.add(t_s, lat, lon, on_item)
+        if on_item:
+            c.alt_amsl_m = pos.alt / 1000.0
         s.radial_error_m = math.hypot(e, n) - a.radius_m
         tol = self.o["tolerance"]
         fit = c.window.measure(t_s, tol.rms_limit_m, recent_s=c.recent_s)
@@ -318,7 +336,8 @@ class _Session:
             c.held = None
         elif c.window.on_circle(fit, max_rms_m=tol.rms_limit_m(fit.radius_m) if fit else 0.0,
                                 min_arc_rad=RECOGNISE_ARC_RAD,
-                                off_tol_m=self.o["on_circle_tol"] * (fit.radius_m if fit else 0.0)):
+                                off_tol_m=self.o["on_circle_tol"] * (fit.radius_m if fit else 0.0),
+                                on_tol_m=tol.rms_limit_m(fit.radius_m) if fit else 0.0):
             c.held = fit
         on_circle = c.held is not None
         fit = fit or c.held                 # after a rewrite: the centre measured before it
@@ -370,6 +389,18 @@ class _Session:
         th = threading.Thread(target=work, daemon=True, name=f"correct {a.name}")
         th.start()
         self.threads.append(th)
+
+    def retimed_entries(self, report: StartReport) -> None:
+        """The planned first-entry point of each aircraft, timed on its re-timed track."""
+        if report.retimed_lap_s is None:
+            return
+        for a in self.ft.aircraft:
+            if a.first_entry_s is None or a.name not in self.t0:
+                continue
+            angle = Track(a, self.ft).planned_angle(a.first_entry_s)     # where the plan enters
+            tr = self.tracks[a.name]
+            t_end = self.since_t0(a.name)
+            report.retimed_entries[a.name] = (t_end + tr.ahead_s(angle, t_end), tr.lap_s)
 
     def retime(self, report: StartReport) -> None:
         """Spacing re-timed for the lap actually flown: every track at one instant, one lap."""
@@ -485,7 +516,7 @@ def start_fleet(plan_dir: str | Path, connections: list[str], *, sysid_map: dict
     delays_s: extra start delay (vehicle s) per aircraft name (e.g. to rehearse a late starter).
     phase_reference: "fleet" (default) keeps each aircraft's timing error relative to the fleet's
     median, i.e. the entry spacing; "plan" holds each to the plan's absolute clock.
-    on_circle_tol: the newest sample is on the fitted circle within this fraction of its radius.
+    on_circle_tol: the flown circle's centre is within this fraction of its radius of the loiter's.
     settle_s / stale_s: an aircraft counts in the fleet reference, and is corrected, once it has
     been on its circle this long (vehicle s; default a quarter lap), with a position sample no
     older than stale_s (default an eighth of a lap); see FleetReference.
@@ -579,6 +610,7 @@ def _monitor(ses: _Session, report: StartReport, stop: threading.Event, *, durat
         report.interrupted = True
     finally:
         ses.finish(keep_phase, timeouts)
+        ses.retimed_entries(report)
         line = ses.status_line()           # the final state, after any correction messages
         print(("\r" + line + "\033[K\n") if tty else line, file=out, flush=True)
         if report.interrupted:

@@ -85,6 +85,8 @@ def analyse(plan_doc: dict, *, upload, start, tracks: dict, window: tuple[float,
         aircraft.append(row)
         if s.error:
             fails.append(f"{s.name}: start: {s.error}")
+        if hasattr(start, "in_flight"):
+            row["in_flight"] = start.in_flight(s.name)      # circle measured in flight, corrections
         tr = tracks.get(s.sysid)
         if tr is None or len(tr) < 3 or s.t0_vehicle_s is None:
             fails.append(f"{s.name}: no position telemetry received")
@@ -122,12 +124,17 @@ def analyse(plan_doc: dict, *, upload, start, tracks: dict, window: tuple[float,
     # (first planned entry + k flown laps). Coverage depends on phase modulo a lap only, so a
     # whole-lap difference is no error.
     errors = {}
+    # the spacing re-timed in flight for the lap actually flown (control.fleet): entries are
+    # judged against that timeline, not the one planned for the lap the plan expected
+    retimed = getattr(start, "retimed_entries", None) or {}
     for row in aircraft:
         name = row["aircraft"]
         planned = sched.get(name, {}).get("first_entry_s")
+        row["planned_first_entry_s"] = planned
+        if name in retimed:
+            planned, row["retimed_lap_s"] = retimed[name][0], round(retimed[name][1], 2)
         inside = [p for p in cov.passes if p.aircraft == name]
         mine = [p for p in inside if not p.clipped]       # whole passes: entry and exit seen
-        row["planned_first_entry_s"] = planned
         row["passes_in_window"] = len(inside)
         row["mean_dwell_s"] = round(float(np.mean([p.dwell_s for p in mine])), 2) if mine else None
         if not inside:
@@ -135,7 +142,8 @@ def analyse(plan_doc: dict, *, upload, start, tracks: dict, window: tuple[float,
             continue
         if planned is None or not mine:
             continue        # e.g. r >= R: one aircraft inside all the time has no slot to miss
-        errs = [((p.enter_s - planned + flown_lap / 2) % flown_lap) - flown_lap / 2 for p in mine]
+        lap_i = retimed[name][1] if name in retimed else flown_lap
+        errs = [((p.enter_s - planned + lap_i / 2) % lap_i) - lap_i / 2 for p in mine]
         errors[name] = float(np.median(errs))
         row["slot_error_s"] = round(errors[name], 2)
     common = float(np.median(list(errors.values()))) if errors else 0.0
@@ -163,7 +171,8 @@ def analyse(plan_doc: dict, *, upload, start, tracks: dict, window: tuple[float,
         "gaps": [[round(g.start_s, 2), round(g.duration_s, 2)] for g in cov.gaps],
         "longest_gap_s": round(cov.longest_gap_s, 2),
         "min_handoff_overlap_s": None if cov.min_overlap_s is None else round(cov.min_overlap_s, 2),
-        "entry_spacing_s": {"planned": round(flown_lap / plan_doc["n_aircraft"], 2),
+        "entry_spacing_s": {"planned": round((getattr(start, "retimed_lap_s", None) or flown_lap)
+                                             / plan_doc["n_aircraft"], 2),
                             "min": round(min(spacing), 2) if spacing else None,
                             "max": round(max(spacing), 2) if spacing else None},
     }
@@ -200,6 +209,24 @@ def _flown_lines(flown: dict | None) -> list[str]:
     return lines
 
 
+def _in_flight_lines(rep: dict) -> list[str]:
+    """The circle each aircraft was measured flying in flight, and the corrections made."""
+    lines = []
+    for a in rep.get("aircraft", []):
+        f = a.get("in_flight") or {}
+        m = f.get("measured")
+        if not m and not f.get("corrections"):
+            continue
+        txt = (f"- {a['aircraft']}: measured in flight R {m['radius_m']:.1f} m, centre {m['center_offset_m']:.1f} m "
+               f"off, rms {m['rms_residual_m']:.1f} m, lap {m['lap_s']:.1f} s" if m else f"- {a['aircraft']}: not measured")
+        for c in f.get("corrections") or []:
+            txt += (f"; t = {c['t_s']:.0f} s loiter {c['old_radius_m']:g} -> {c['new_radius_m']:g} m"
+                    + (f", centre moved {c['center_shift_m']:.1f} m" if c["center_shift_m"] else "")
+                    + ("" if c["ok"] else f" FAILED ({c['error']})"))
+        lines.append(txt)
+    return ["", "### Flown circle, corrected in flight", "", *lines] if lines else []
+
+
 def report_markdown(rep: dict) -> str:
     p = rep["planned"]
     lines = [f"# Dry run: {rep.get('scenario')}", "",
@@ -209,7 +236,7 @@ def report_markdown(rep: dict) -> str:
              f"r {p['sensor_radius_m']:.1f} m, lap {p['lap_s']:.2f} s, dwell {_num(p['dwell_s'])} s per lap",
              f"- expected coverage {p['covered_fraction']:.1%}, handoff slack {_num(p['handoff_slack_s'])} s, "
              f"flown-radius margin {p['radius_error_m']} m",
-             f"- options: {rep['options']}", *_flown_lines(rep.get("flown")), "", "## Upload", "",
+             f"- options: {rep['options']}", *_flown_lines(rep.get("flown")), *_in_flight_lines(rep), "", "## Upload", "",
              "| aircraft | sysid | result | attempts | time s | detail |", "|---|---|---|---|---|---|"]
     for u in rep["upload"]:
         lines.append(f"| {u['aircraft']} | {u['sysid']} | {u['status']} | {u['attempts']} | {u['elapsed_s']} | "
