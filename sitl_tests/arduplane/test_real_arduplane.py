@@ -133,3 +133,54 @@ def test_dryrun_connect_flies_a_small_fleet_from_the_cli(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "uav3: ready to arm" in out
     assert math.isfinite(rep["coverage"]["covered_fraction"])
+
+
+def test_in_flight_correction_pulls_a_loiter_commanded_20_percent_wrong_back_to_plan(tmp_path):
+    """The plan's protection loiter commanded 20 % too wide (its .waypoints edited; plan.json still
+    says which circle to fly): `start` (here through `dryrun --connect`, scheduled start) measures
+    the circle ArduPlane flies, rewrites the loiter on the vehicle (upload + verify), restarts it
+    with DO_SET_MISSION_CURRENT (without which ArduPlane keeps flying the old radius), and the
+    flown radius, fitted independently to the telemetry's third lap after joining, is the plan's."""
+    from dataclasses import replace
+
+    from convoy_mav.control.correct import Tolerance
+    from convoy_mav.dryrun.track import circle_stats
+    from convoy_mav.formats import waypoints
+
+    sc, plan = _plan(tmp_path, "wrong20", field_m=0.0, sensor_radius_m=70.0, count=1)
+    plan_dir = tmp_path / "plan"
+    write_plan_dir(plan, plan_dir)
+    doc = json.loads((plan_dir / "plan.json").read_text())
+    ac = doc["aircraft"][0]
+    seq = [it["seq"] for it in ac["timeline"]["items"] if it["role"] == "circle"][0]
+    p = plan_dir / ac["files"]["waypoints"]
+    items = waypoints.loads(p.read_text())
+    wrong = float(round(items[seq].param3 * 1.2))
+    items[seq] = replace(items[seq], param3=wrong)
+    p.write_text(waypoints.dumps(items))
+    (plan_dir / ac["files"]["qgc_plan"]).unlink(missing_ok=True)
+    with fleet_for(plan) as fleet:
+        rep = run_dryrun(plan_dir, tmp_path / "out", DryRunOptions(connect=tuple(fleet.endpoints), laps=3.0),
+                         log=lambda *a, **k: None)
+    tr = read_tlog(tmp_path / "out" / "telemetry.tlog")[1]
+    ev = read_events(tmp_path / "out" / "telemetry.tlog")[1]
+    epoch = rep["time_base"]["tlog_epoch_s"]
+    t = tr.time_s - epoch
+    join = ev.seq_start_s(seq) - epoch
+    lap = float(doc["missions"]["lap_s"])
+    e, n = tr.enu_m(ac["center_lat_deg"], ac["center_lon_deg"])
+
+    def flown(k):
+        m = (t >= join + (k - 1) * lap) & (t <= join + k * lap)
+        return circle_stats(e[m], n[m]).fit_radius_m
+
+    first, third = flown(1), flown(3)
+    corr = rep["aircraft"][0]["in_flight"]["corrections"]
+    print(f"\nSITL: commanded {abs(wrong):g} m for {ac['radius_m']:.1f} m planned; lap 1 flown {first:.1f} m, "
+          f"lap 3 {third:.1f} m; corrections {[(c['t_s'], c['old_radius_m'], c['new_radius_m']) for c in corr]}")
+    assert first - ac["radius_m"] > 20.0
+    assert corr and corr[0]["old_radius_m"] == abs(wrong) and all(c["ok"] for c in corr)
+    assert abs(third - ac["radius_m"]) <= Tolerance().radius_m, (first, third, corr)
+    # the dry run flies its copy of the plan dir; upload backed the mission up before each rewrite
+    held = waypoints.loads(sorted((tmp_path / "out" / "plan" / "backups").glob("uav1-*.waypoints"))[-1].read_text())
+    assert abs(held[seq].param3) == corr[-1]["old_radius_m"]
