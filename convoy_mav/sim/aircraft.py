@@ -486,8 +486,9 @@ class Aircraft:
         cur = self._current_seq
         # ArduPlane flies its in-memory copy of the current nav command: a re-uploaded mission
         # ("replace_cmd ... will have no effect until the command is restarted", AP_Mission.cpp)
-        # changes it only at MISSION_SET_CURRENT / DO_SET_MISSION_CURRENT. (The fake PX4 still
-        # restarts a changed current item; not checked against PX4.)
+        # changes it only at MISSION_SET_CURRENT / DO_SET_MISSION_CURRENT. PX4 re-reads it at
+        # once: a new mission_id while active resets the triplets at the same index
+        # (navigator MissionBase::onMissionUpdate; PX4 02e73e3b, read, not flown).
         keep = (self._mode == "AUTO" and cur < len(old) and cur < len(items)
                 and (self._ap or _same_item(old[cur], items[cur])))
         self._mission = list(items)

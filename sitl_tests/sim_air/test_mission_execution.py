@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -404,3 +405,29 @@ def test_ardupilot_waypoint_acceptance_shrinks_for_straight_legs():
     row = {k: s[np.searchsorted(s[:, 0], at[k])] for k in (straight, corner)}
     assert 3000.0 - row[corner][2] == pytest.approx((1 / math.pi) * 0.75 * 15.0 * 23.5, abs=5.0)
     assert abs(1500.0 - row[straight][2]) < 5.0           # 0-degree turn: at the point itself
+
+
+@pytest.mark.parametrize("personality", BOTH)
+def test_rewritten_current_loiter_takes_effect_when_restarted(personality):
+    """ArduPlane flies its in-memory copy of the current nav command: a re-uploaded loiter
+    (AP_Mission::replace_cmd "will have no effect until the command is restarted") changes the
+    circle only at MISSION_SET_CURRENT / DO_SET_MISSION_CURRENT. PX4 re-reads a changed mission
+    at once (navigator MissionBase::onMissionUpdate)."""
+    a = _airborne(personality)
+    m = Mission(personality)
+    lo = m.add(CMD_NAV_LOITER_UNLIM, p3=-200.0, at=(0.0, 0.0))
+    _start(a, m)
+    fly(a, 200.0)
+    before = float(np.median(radii(fly(a, 40.0)[1], (0.0, 0.0), a.time_s - 40.0)))
+    m.items[lo] = replace(m.items[lo], param3=-150.0)
+    a.set_mission(list(m.items))
+    _, s = fly(a, 120.0)
+    kept = float(np.median(radii(s, (0.0, 0.0), a.time_s - 40.0)))
+    assert a.set_current(lo)
+    _, s = fly(a, 160.0)
+    after = float(np.median(radii(s, (0.0, 0.0), a.time_s - 40.0)))
+    assert after == pytest.approx(before - 50.0, abs=3.0)
+    if personality == "ardupilot":
+        assert kept == pytest.approx(before, abs=0.5)       # no effect until restarted
+    else:
+        assert kept == pytest.approx(after, abs=0.5)
