@@ -30,7 +30,7 @@ from convoy_mav.control.correct import (Correction, RadiusRelation, Tolerance, a
                                         corrected_item, decide)
 from convoy_mav.control.phase import (FleetReference, SpeedCommander, fleet_lap_s, flown_angle,
                                       phase_speed_mps)
-from convoy_mav.control.schedule import TWO_PI, AircraftTiming, FleetTiming, Track, timing_from_plan
+from convoy_mav.control.schedule import AircraftTiming, FleetTiming, Track, timing_from_plan
 from convoy_mav.errors import ConvoyMavError, LinkError
 from convoy_mav.geo import distance_m
 from convoy_mav.link.connection import DIALECT_AUTOPILOT, GroundStation
