@@ -44,12 +44,16 @@ def test_start_schedule_reproduces_planned_entry_spacing(tmp_path, autopilot, n)
 
 
 @pytest.mark.timeout(120)
-def test_keep_phase_pulls_back_an_aircraft_started_10s_late(tmp_path):
+def test_keep_phase_pulls_back_an_aircraft_started_15s_late(tmp_path):
     plan = make_start_plan_dir(tmp_path / "plan", n=3, autopilot="ardupilot")
     with Fleet(count=3, autopilot="ardupilot", speedup=SPEEDUP) as fleet:
         assert upload_fleet(plan, fleet.endpoints, progress=False).ok
-        rep = start_fleet(plan, fleet.endpoints, duration_s=300, keep_phase=True, delays_s={"uav2": 10.0},
-                          out=io.StringIO())
+        # circle correction off: this plan's 150 m loiters are flown about 167 m wide, and each
+        # aircraft's rewrite (at its own time) would move the phases this test reads. The
+        # spacing is re-timed for that wider circle's lap (47.6 s, not 42.8 s), which takes
+        # 1.6 s off uav2's lag: started 15 s late, it still needs its top airspeed
+        rep = start_fleet(plan, fleet.endpoints, duration_s=300, keep_phase=True, delays_s={"uav2": 15.0},
+                          out=io.StringIO(), correct_circle=False)
         speeds = [v.call(lambda x: x.aircraft._eas_target) for v in fleet.vehicles]
     assert all(not s.error for s in rep.statuses)
 
@@ -64,7 +68,7 @@ def test_keep_phase_pulls_back_an_aircraft_started_10s_late(tmp_path):
         return statistics.mean(rel)
 
     # on its circle is recognised from the flown track (control.circle), so the approach to the
-    # circle no longer counts: uav2 (started at 24 s) is on its circle from about 85 s
+    # circle no longer counts: uav2 (started at 29 s) is on its circle from about 90 s
     assert relative_late(90, 110) < -7.0         # it did start late ...
     assert abs(relative_late(260, 300)) < 2.0    # ... and was pulled back within a few laps
     late = [v for t, name, v in rep.speed_commands if name == "uav2"]
