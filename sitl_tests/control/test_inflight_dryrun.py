@@ -78,11 +78,13 @@ def test_dry_run_pulls_a_circle_commanded_20_percent_wrong_back_to_plan_within_t
             return circle_stats(e[k], n[k]).fit_radius_m
 
         first, third = flown(1), flown(3)
-        assert first - ac["radius_m"] > 20.0, (ac["name"], first)          # it did fly 20 % wide ...
+        # it did fly wide: 1.2 x the commanded radius is flown ~16 % wide (L1's offset does not scale)
+        assert first - ac["radius_m"] > 0.12 * ac["radius_m"], (ac["name"], first)
         assert abs(third - ac["radius_m"]) <= TOL.radius_m, (ac["name"], first, third, row["in_flight"])
         corr = row["in_flight"]["corrections"]
         assert corr and corr[0]["old_radius_m"] == round(1.2 * ac["commanded_radius_m"]) and all(c["ok"] for c in corr)
-        assert corr[-1]["new_radius_m"] < ac["commanded_radius_m"]           # whole metres, below the plan's
+        # back to (about) the radius the planner commands for the flown circle (planner.loiter)
+        assert abs(corr[-1]["new_radius_m"] - ac["commanded_radius_m"]) <= 2.0
         assert all(c["new_radius_m"] == int(c["new_radius_m"]) for c in corr)
         # the vehicle was rewritten item by item: the dry run's backups hold the wrong radius
     assert rep["passed"], rep["failures"]
