@@ -1,7 +1,7 @@
 """The dry run: plan -> export -> upload -> start -> fly -> measure, on simulated vehicles.
 
 It uses the same code a user runs against real aircraft: `export.write_plan_dir`, then
-`link.upload.upload_fleet` and `link.start.start_fleet` over real MAVLink sockets. The vehicles
+`link.upload.upload_fleet` and `control.fleet.start_fleet` over real MAVLink sockets. The vehicles
 are either a `sim.fleet.Fleet` of fake ArduPilot/PX4 vehicles it starts on 127.0.0.1 (sharing no
 objects with the ground side), or vehicles the user already runs (`connect`: ArduPilot's or
 PX4's SITL, hardware in the loop), which it never starts or configures: it waits until they are
