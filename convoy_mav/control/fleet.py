@@ -489,10 +489,20 @@ def _check_args(pm: PlanMissions, start_mode: str, keep_phase: bool, phase_refer
     return start_mode == "scheduled" if correct_circle is None else correct_circle
 
 
+def phase_deadband_s(plan: dict) -> float:
+    """Timing error phase keeping leaves alone: a quarter of the plan's handoff slack, at most
+    0.3 s (so a plan with 0.15 s of slack is held to about 0.04 s), at least 0.03 s (telemetry
+    timing noise)."""
+    slack = plan.get("handoff_slack_s")
+    if slack is None or not math.isfinite(float(slack)) or float(slack) <= 0:
+        return 0.3
+    return min(0.3, max(0.03, 0.25 * float(slack)))
+
+
 def start_fleet(plan_dir: str | Path, connections: list[str], *, sysid_map: dict[str, int] | None = None,
                 signing_key: bytes | None = None, duration_s: float | None = None,
                 keep_phase: bool = False, time_scale: float | None = None,
-                horizon_s: float | None = None, deadband_s: float = 0.3, on_circle_tol: float = 0.25,
+                horizon_s: float | None = None, deadband_s: float | None = None, on_circle_tol: float = 0.25,
                 phase_reference: str = "fleet", arm_timeout_s: float = 10.0,
                 settle_s: float | None = None, stale_s: float | None = None,
                 speed_step_mps: float = 1.0, speed_interval_s: float = 1.0,
@@ -529,6 +539,8 @@ def start_fleet(plan_dir: str | Path, connections: list[str], *, sysid_map: dict
     pm = load_plan_missions(plan_dir)
     delays_s = delays_s or {}
     correct = _check_args(pm, start_mode, keep_phase, phase_reference, delays_s, correct_circle)
+    if deadband_s is None:
+        deadband_s = phase_deadband_s(pm.plan)
     opts = {"time_scale": time_scale, "lap_s": None, "settle_s": settle_s, "stale_s": stale_s,
             "speed_interval_s": speed_interval_s, "speed_step_mps": speed_step_mps, "tolerance": tolerance,
             "max_corrections": max_corrections, "on_circle_tol": on_circle_tol, "deadband_s": deadband_s,
