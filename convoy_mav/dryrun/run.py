@@ -260,8 +260,11 @@ def _fly_on(tmp: Path, plan_dir: Path, plan_doc: dict, endpoints: list[str], win
             t_from, t_to = window
         flown["plan_vs_vehicles"] = differ
     # the vehicles' loiter facts were read above (and planned for, or said); not again
+    # a degraded link needs longer to hear every vehicle again after the previous session closed
+    # (a fake vehicle answers the last ground socket it heard until the new one gets through)
+    hear_s = 15.0 if (options.loss or options.duplicate or options.reorder) else 5.0
     up = upload_fleet(plan_dir, endpoints, backend=options.backend, progress=False, out=io.StringIO(),
-                      check_params=False)
+                      check_params=False, discover_timeout_s=hear_s)
     log(up.table())
     if not up.ok:
         rep, _ = analyse(plan_doc, upload=up, start=None, tracks={}, window=window, options=options, epoch_s=0.0)
@@ -269,7 +272,7 @@ def _fly_on(tmp: Path, plan_dir: Path, plan_doc: dict, endpoints: list[str], win
         write_report(tmp, rep, {}, plan_doc)
         return rep
     with TelemetryRecorder(tmp / TLOG_NAME) as rec:
-        st = start_fleet(plan_dir, endpoints, duration_s=t_to + 2.0,
+        st = start_fleet(plan_dir, endpoints, duration_s=t_to + 2.0, discover_timeout_s=hear_s,
                          keep_phase=options.keep_phase_effective, delays_s=dict(options.late_s),
                          on_message=rec, out=status if status is not None else io.StringIO(),
                          status_period_s=2.0, start_mode=options.start,
