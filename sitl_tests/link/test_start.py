@@ -83,13 +83,25 @@ def test_ctrl_c_stops_monitoring_and_leaves_aircraft_loitering(tmp_path):
     plan = make_start_plan_dir(tmp_path / "plan", n=2, autopilot="px4")
     with Fleet(count=2, autopilot="px4", speedup=SPEEDUP) as fleet:
         assert upload_fleet(plan, fleet.endpoints, progress=False).ok
-        timer = threading.Timer(4.0, signal.raise_signal, args=(signal.SIGINT,))
-        timer.start()
+        out = io.StringIO()
+        done = threading.Event()
+
+        def ctrl_c():
+            # as a terminal's Ctrl-C: SIGINT to the main thread, once monitoring is under way
+            # (three status lines after T0). Raised from this thread with raise_signal, CPython
+            # may not notice it for a long time on a loaded machine (the eval breaker is
+            # recomputed in the receiving thread), which is not what a user's Ctrl-C does.
+            while not done.wait(0.05):
+                if out.getvalue().count("T0+") >= 3:
+                    signal.pthread_kill(threading.main_thread().ident, signal.SIGINT)
+                    return
+        th = threading.Thread(target=ctrl_c, daemon=True)
+        th.start()
         try:
-            out = io.StringIO()
             rep = start_fleet(plan, fleet.endpoints, out=out)     # no duration: until Ctrl-C
         finally:
-            timer.cancel()
+            done.set()
+            th.join()
         assert rep.interrupted
         assert "monitoring stopped" in out.getvalue()
         for v in fleet.vehicles:
