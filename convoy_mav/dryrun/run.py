@@ -15,7 +15,6 @@ from __future__ import annotations
 import io
 import math
 import shutil
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TextIO
@@ -179,26 +178,6 @@ def scenario_with_vehicle_facts(scenario, facts: dict):
     return sc
 
 
-def _read_facts(endpoints: list[str], plan_doc: dict, timeout_s: float) -> dict:
-    """Each plan aircraft's loiter facts (link.vehicle_params), asking for HOME_POSITION first."""
-    from convoy_mav.link.connection import GroundStation
-    from convoy_mav.link.ready import MSG_ID_HOME_POSITION, MAV_CMD_REQUEST_MESSAGE
-    from convoy_mav.link.vehicle_params import loiter_facts
-
-    sysids = {a["name"]: (int(a["sysid"]), a.get("autopilot", "ardupilot")) for a in plan_doc["aircraft"]}
-    with GroundStation(endpoints) as gs:
-        found = gs.require([s for s, _ in sysids.values()], timeout_s=timeout_s)
-        deadline = time.monotonic() + timeout_s
-        for name, (sid, _ap) in sysids.items():
-            link, info = found[sid]
-            while link.latest(sid, "HOME_POSITION") is None and time.monotonic() < deadline:
-                link.send(lambda mav, sid=sid, c=info.compid: mav.command_long_send(
-                    sid, c, MAV_CMD_REQUEST_MESSAGE, 0, MSG_ID_HOME_POSITION, 0, 0, 0, 0, 0, 0))
-                time.sleep(0.2)
-        return {name: loiter_facts(name, found[sid][0], sid, found[sid][1].compid, ap)
-                for name, (sid, ap) in sysids.items()}
-
-
 def _fly(tmp: Path, plan_dir: Path, plan_doc: dict, options: DryRunOptions, *, log, status,
          replan=None) -> dict:
     """Upload, start, fly and measure the plan in `plan_dir`; write the report into `tmp`."""
@@ -240,13 +219,14 @@ def _fly_on(tmp: Path, plan_dir: Path, plan_doc: dict, endpoints: list[str], win
     t_from, t_to = window
     flown = {"vehicles": vehicles, "connections": endpoints, "start": options.start,
              "keep_phase": options.keep_phase_effective}
-    if options.connect:
-        flown["ready"] = _wait_connected_ready(endpoints, plan_doc, options, log)
-    # plan for the circle these vehicles will fly: their loiter parameters and field elevation
+    # ready to arm, and what decides the circle they will fly (loiter parameters, field
+    # elevation), in one session with the vehicles
     from convoy_mav.export import read_plan_dir
     from convoy_mav.link.vehicle_params import mismatches
 
-    facts = _read_facts(endpoints, plan_doc, min(30.0, options.ready_timeout_s))
+    ready, facts = _meet_vehicles(endpoints, plan_doc, options, log)
+    if options.connect:
+        flown["ready"] = ready
     flown["vehicle_params"] = {n: f.as_dict() for n, f in facts.items()}
     differ = sorted({m for f in facts.values() for m in mismatches(plan_doc, f)})
     if differ:
@@ -288,26 +268,30 @@ def _fly_on(tmp: Path, plan_dir: Path, plan_doc: dict, endpoints: list[str], win
     return rep
 
 
-def _wait_connected_ready(endpoints: list[str], plan_doc: dict, options: DryRunOptions, log) -> dict:
-    """Vehicles the user runs: wait until each plan aircraft's vehicle is heard and ready to arm
-    (fix, home, pre-arm checks), printing what each waits for. Returns what each said it is."""
+def _meet_vehicles(endpoints: list[str], plan_doc: dict, options: DryRunOptions, log) -> tuple[dict, dict]:
+    """One session with the vehicles before upload: wait until each plan aircraft's vehicle is
+    heard and ready to arm (fix, home, pre-arm checks; printed per vehicle for vehicles the user
+    runs), then read its loiter facts (link.vehicle_params). Returns (what each said it is, facts)."""
     from convoy_mav.link.connection import AUTOPILOT_NAMES, GroundStation
     from convoy_mav.link.ready import wait_ready
+    from convoy_mav.link.vehicle_params import loiter_facts
 
-    sysids = {a["name"]: int(a["sysid"]) for a in plan_doc["aircraft"]}
-    out = _LogWriter(log)
+    acs = {a["name"]: (int(a["sysid"]), a.get("autopilot", "ardupilot")) for a in plan_doc["aircraft"]}
+    out = _LogWriter(log) if options.connect else None      # a fake fleet is ready at once: quiet
     with GroundStation(endpoints) as gs:
-        found = gs.require(sysids.values(), timeout_s=min(30.0, options.ready_timeout_s))
-        for name, sid in sysids.items():   # the streams readiness needs, at the vehicles' defaults or better
+        found = gs.require([s for s, _ in acs.values()], timeout_s=min(30.0, options.ready_timeout_s))
+        for name, (sid, _ap) in acs.items():   # the streams readiness needs, at the vehicles' defaults or better
             link, info = found[sid]
             for msg_id in (1, 24):         # SYS_STATUS, GPS_RAW_INT at 1 Hz
                 link.send(lambda mav, sid=sid, c=info.compid, m=msg_id: mav.command_long_send(
                     sid, c, 511, 0, m, 1e6, 0, 0, 0, 0, 0))
-        wait_ready({n: (found[s][0], s, found[s][1].compid) for n, s in sysids.items()},
+        wait_ready({n: (found[s][0], s, found[s][1].compid) for n, (s, _ap) in acs.items()},
                    timeout_s=options.ready_timeout_s, out=out)
-        return {n: {"sysid": s, "autopilot": AUTOPILOT_NAMES.get(found[s][1].autopilot, str(found[s][1].autopilot)),
-                    "mav_type": found[s][1].mav_type, "link": found[s][0].endpoint.url}
-                for n, s in sysids.items()}
+        ready = {n: {"sysid": s, "autopilot": AUTOPILOT_NAMES.get(found[s][1].autopilot, str(found[s][1].autopilot)),
+                     "mav_type": found[s][1].mav_type, "link": found[s][0].endpoint.url}
+                 for n, (s, _ap) in acs.items()}
+        facts = {n: loiter_facts(n, found[s][0], s, found[s][1].compid, ap) for n, (s, ap) in acs.items()}
+    return ready, facts
 
 
 class _LogWriter:
