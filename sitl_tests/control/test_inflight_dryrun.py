@@ -4,6 +4,7 @@
   each flown circle, rewrites the loiter on the vehicle and restarts it, and the flown radius,
   measured independently from the dry run's telemetry.tlog, is back within tolerance of the
   plan within three laps of joining.
+- A loiter commanded 25 m off centre: moved back (the centre shift of the correction).
 - A circle flown 30 % wide with correction off: still recognised as on its circle from the
   flown geometry, so phase keeping engages (the old test, |r - R| <= 25 % of R, never did).
 """
@@ -125,3 +126,33 @@ def test_circle_flown_30_percent_wide_is_managed(tmp_path):
 
     lap = 2 * math.pi * rep.status("uav1").flown.radius_m / 22.0
     assert abs(rel_late(400 - lap, 400)) < 2.0
+
+
+@pytest.mark.timeout(120)
+def test_circle_flown_off_centre_is_moved_back(tmp_path):
+    """The protection loiter's centre commanded 25 m east of the plan's (ArduPlane flies the
+    centre it is given): start measures the flown centre's offset, rewrites the loiter's
+    position (and radius, which the fake ArduPlane also flies EAS2TAS^2 wide here) and the
+    circle measured afterwards is the plan's within tolerance."""
+    from convoy_mav.geo import enu2geodetic
+    from convoy_mav.missions.items import deg_to_e7
+
+    plan = make_start_plan_dir(tmp_path / "plan", n=2, autopilot="ardupilot")
+    for p in plan.glob("*.waypoints"):
+        items = waypoints.loads(p.read_text())
+        c = items[-1]
+        lat, lon, _ = enu2geodetic(25.0, 0.0, 0.0, c.lat_deg, c.lon_deg, 0.0)
+        items[-1] = replace(c, x=deg_to_e7(lat), y=deg_to_e7(lon))
+        p.write_text(waypoints.dumps(items))
+    with Fleet(count=2, autopilot="ardupilot", speedup=25.0) as fleet:
+        assert upload_fleet(plan, fleet.endpoints, progress=False).ok
+        rep = start_fleet(plan, fleet.endpoints, duration_s=330, out=io.StringIO())
+    for s in rep.statuses:
+        assert not s.error, s.error
+        shifts = [c for c in s.corrections if c.center_shift_m > 0]
+        assert shifts and all(c.ok for c in s.corrections), s.corrections
+        assert abs(shifts[0].center_shift_m - 25.0) < 4.0, shifts[0]
+        assert "flown centre" in shifts[0].reason
+        assert s.flown is not None and s.flown.t_from_s > s.corrections[-1].t_s   # measured after the last rewrite
+        assert s.flown.center_offset_m <= TOL.center_m, s.flown
+        assert abs(s.flown.radius_m - 150.0) <= TOL.radius_m, s.flown
