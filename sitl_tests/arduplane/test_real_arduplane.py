@@ -184,3 +184,55 @@ def test_in_flight_correction_pulls_a_loiter_commanded_20_percent_wrong_back_to_
     # the dry run flies its copy of the plan dir; upload backed the mission up before each rewrite
     held = waypoints.loads(sorted((tmp_path / "out" / "plan" / "backups").glob("uav1-*.waypoints"))[-1].read_text())
     assert abs(held[seq].param3) == corr[-1]["old_radius_m"]
+
+
+def test_in_flight_correction_moves_a_loiter_commanded_off_centre_back(tmp_path):
+    """The protection loiter's centre commanded 25 m east of the plan's: `start` (through
+    `dryrun --connect`) measures the flown centre's offset on the real ArduPlane, rewrites the
+    loiter's position and restarts it, and the circle fitted independently to the telemetry's
+    third lap after joining is centred on the plan's within the tolerance."""
+    from dataclasses import replace
+
+    from convoy_mav.control.correct import Tolerance
+    from convoy_mav.dryrun.track import circle_stats
+    from convoy_mav.formats import waypoints
+    from convoy_mav.geo import enu2geodetic
+    from convoy_mav.missions.items import deg_to_e7
+
+    sc, plan = _plan(tmp_path, "offcentre", field_m=0.0, sensor_radius_m=70.0, count=1)
+    plan_dir = tmp_path / "plan"
+    write_plan_dir(plan, plan_dir)
+    doc = json.loads((plan_dir / "plan.json").read_text())
+    ac = doc["aircraft"][0]
+    seq = [it["seq"] for it in ac["timeline"]["items"] if it["role"] == "circle"][0]
+    p = plan_dir / ac["files"]["waypoints"]
+    items = waypoints.loads(p.read_text())
+    lat, lon, _ = enu2geodetic(25.0, 0.0, 0.0, items[seq].lat_deg, items[seq].lon_deg, 0.0)
+    items[seq] = replace(items[seq], x=deg_to_e7(lat), y=deg_to_e7(lon))
+    p.write_text(waypoints.dumps(items))
+    (plan_dir / ac["files"]["qgc_plan"]).unlink(missing_ok=True)
+    with fleet_for(plan) as fleet:
+        rep = run_dryrun(plan_dir, tmp_path / "out", DryRunOptions(connect=tuple(fleet.endpoints), laps=3.0),
+                         log=lambda *a, **k: None)
+    tr = read_tlog(tmp_path / "out" / "telemetry.tlog")[1]
+    ev = read_events(tmp_path / "out" / "telemetry.tlog")[1]
+    epoch = rep["time_base"]["tlog_epoch_s"]
+    t = tr.time_s - epoch
+    join = ev.seq_start_s(seq) - epoch
+    lap = float(doc["missions"]["lap_s"])
+    e, n = tr.enu_m(ac["center_lat_deg"], ac["center_lon_deg"])
+
+    def centre(k):
+        m = (t >= join + (k - 1) * lap) & (t <= join + k * lap)
+        st = circle_stats(e[m], n[m])
+        return math.hypot(st.center_east_m, st.center_north_m), st.fit_radius_m
+
+    (off1, r1), (off3, r3) = centre(1), centre(3)
+    corr = rep["aircraft"][0]["in_flight"]["corrections"]
+    print(f"\nSITL: centre commanded 25 m east; lap 1 flown {off1:.1f} m off (R {r1:.1f}), lap 3 {off3:.1f} m "
+          f"off (R {r3:.1f}, planned {ac['radius_m']:.1f}); corrections "
+          f"{[(c['t_s'], c['center_shift_m'], c['old_radius_m'], c['new_radius_m']) for c in corr]}")
+    assert off1 > 15.0
+    assert corr and any(c["center_shift_m"] > 15.0 for c in corr) and all(c["ok"] for c in corr)
+    assert off3 <= Tolerance().center_m, (off1, off3, corr)
+    assert abs(r3 - ac["radius_m"]) <= Tolerance().radius_m, (r1, r3, corr)
