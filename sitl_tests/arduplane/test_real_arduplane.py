@@ -135,19 +135,15 @@ def test_dryrun_connect_flies_a_small_fleet_from_the_cli(tmp_path, capsys):
     assert math.isfinite(rep["coverage"]["covered_fraction"])
 
 
-def test_in_flight_correction_pulls_a_loiter_commanded_20_percent_wrong_back_to_plan(tmp_path):
-    """The plan's protection loiter commanded 20 % too wide (its .waypoints edited; plan.json still
-    says which circle to fly): `start` (here through `dryrun --connect`, scheduled start) measures
-    the circle ArduPlane flies, rewrites the loiter on the vehicle (upload + verify), restarts it
-    with DO_SET_MISSION_CURRENT (without which ArduPlane keeps flying the old radius), and the
-    flown radius, fitted independently to the telemetry's third lap after joining, is the plan's."""
-    from dataclasses import replace
-
-    from convoy_mav.control.correct import Tolerance
+def _fly_edited_circle(tmp_path: Path, name: str, edit):
+    """A one-aircraft plan whose protection loiter item is changed by `edit(item) -> item` (its
+    .waypoints only: plan.json still says which circle to fly), flown with `dryrun --connect`
+    (scheduled start, in-flight correction on). Returns (report, plan.json aircraft, the edited
+    item, lap_fit(k) -> CircleStats of the k-th lap after joining, fitted to the telemetry)."""
     from convoy_mav.dryrun.track import circle_stats
     from convoy_mav.formats import waypoints
 
-    sc, plan = _plan(tmp_path, "wrong20", field_m=0.0, sensor_radius_m=70.0, count=1)
+    _sc, plan = _plan(tmp_path, name, field_m=0.0, sensor_radius_m=70.0, count=1)
     plan_dir = tmp_path / "plan"
     write_plan_dir(plan, plan_dir)
     doc = json.loads((plan_dir / "plan.json").read_text())
@@ -155,8 +151,7 @@ def test_in_flight_correction_pulls_a_loiter_commanded_20_percent_wrong_back_to_
     seq = [it["seq"] for it in ac["timeline"]["items"] if it["role"] == "circle"][0]
     p = plan_dir / ac["files"]["waypoints"]
     items = waypoints.loads(p.read_text())
-    wrong = float(round(items[seq].param3 * 1.2))
-    items[seq] = replace(items[seq], param3=wrong)
+    items[seq] = edit(items[seq])
     p.write_text(waypoints.dumps(items))
     (plan_dir / ac["files"]["qgc_plan"]).unlink(missing_ok=True)
     with fleet_for(plan) as fleet:
@@ -170,11 +165,27 @@ def test_in_flight_correction_pulls_a_loiter_commanded_20_percent_wrong_back_to_
     lap = float(doc["missions"]["lap_s"])
     e, n = tr.enu_m(ac["center_lat_deg"], ac["center_lon_deg"])
 
-    def flown(k):
+    def lap_fit(k):
         m = (t >= join + (k - 1) * lap) & (t <= join + k * lap)
-        return circle_stats(e[m], n[m]).fit_radius_m
+        return circle_stats(e[m], n[m])
+    return rep, ac, items[seq], lap_fit
 
-    first, third = flown(1), flown(3)
+
+def test_in_flight_correction_pulls_a_loiter_commanded_20_percent_wrong_back_to_plan(tmp_path):
+    """The plan's protection loiter commanded 20 % too wide: `start` (here through `dryrun
+    --connect`, scheduled start) measures the circle ArduPlane flies, rewrites the loiter on the
+    vehicle (upload + verify), restarts it with DO_SET_MISSION_CURRENT (without which ArduPlane
+    keeps flying the old radius), and the flown radius, fitted independently to the telemetry's
+    third lap after joining, is the plan's."""
+    from dataclasses import replace
+
+    from convoy_mav.control.correct import Tolerance
+    from convoy_mav.formats import waypoints
+
+    rep, ac, item, lap_fit = _fly_edited_circle(
+        tmp_path, "wrong20", lambda it: replace(it, param3=float(round(it.param3 * 1.2))))
+    wrong = item.param3
+    first, third = lap_fit(1).fit_radius_m, lap_fit(3).fit_radius_m
     corr = rep["aircraft"][0]["in_flight"]["corrections"]
     print(f"\nSITL: commanded {abs(wrong):g} m for {ac['radius_m']:.1f} m planned; lap 1 flown {first:.1f} m, "
           f"lap 3 {third:.1f} m; corrections {[(c['t_s'], c['old_radius_m'], c['new_radius_m']) for c in corr]}")
@@ -183,7 +194,7 @@ def test_in_flight_correction_pulls_a_loiter_commanded_20_percent_wrong_back_to_
     assert abs(third - ac["radius_m"]) <= Tolerance().radius_m, (first, third, corr)
     # the dry run flies its copy of the plan dir; upload backed the mission up before each rewrite
     held = waypoints.loads(sorted((tmp_path / "out" / "plan" / "backups").glob("uav1-*.waypoints"))[-1].read_text())
-    assert abs(held[seq].param3) == corr[-1]["old_radius_m"]
+    assert abs(held[item.seq].param3) == corr[-1]["old_radius_m"]
 
 
 def test_in_flight_correction_moves_a_loiter_commanded_off_centre_back(tmp_path):
@@ -194,40 +205,15 @@ def test_in_flight_correction_moves_a_loiter_commanded_off_centre_back(tmp_path)
     from dataclasses import replace
 
     from convoy_mav.control.correct import Tolerance
-    from convoy_mav.dryrun.track import circle_stats
-    from convoy_mav.formats import waypoints
     from convoy_mav.geo import enu2geodetic
     from convoy_mav.missions.items import deg_to_e7
 
-    sc, plan = _plan(tmp_path, "offcentre", field_m=0.0, sensor_radius_m=70.0, count=1)
-    plan_dir = tmp_path / "plan"
-    write_plan_dir(plan, plan_dir)
-    doc = json.loads((plan_dir / "plan.json").read_text())
-    ac = doc["aircraft"][0]
-    seq = [it["seq"] for it in ac["timeline"]["items"] if it["role"] == "circle"][0]
-    p = plan_dir / ac["files"]["waypoints"]
-    items = waypoints.loads(p.read_text())
-    lat, lon, _ = enu2geodetic(25.0, 0.0, 0.0, items[seq].lat_deg, items[seq].lon_deg, 0.0)
-    items[seq] = replace(items[seq], x=deg_to_e7(lat), y=deg_to_e7(lon))
-    p.write_text(waypoints.dumps(items))
-    (plan_dir / ac["files"]["qgc_plan"]).unlink(missing_ok=True)
-    with fleet_for(plan) as fleet:
-        rep = run_dryrun(plan_dir, tmp_path / "out", DryRunOptions(connect=tuple(fleet.endpoints), laps=3.0),
-                         log=lambda *a, **k: None)
-    tr = read_tlog(tmp_path / "out" / "telemetry.tlog")[1]
-    ev = read_events(tmp_path / "out" / "telemetry.tlog")[1]
-    epoch = rep["time_base"]["tlog_epoch_s"]
-    t = tr.time_s - epoch
-    join = ev.seq_start_s(seq) - epoch
-    lap = float(doc["missions"]["lap_s"])
-    e, n = tr.enu_m(ac["center_lat_deg"], ac["center_lon_deg"])
+    def shifted(it):
+        lat, lon, _ = enu2geodetic(25.0, 0.0, 0.0, it.lat_deg, it.lon_deg, 0.0)
+        return replace(it, x=deg_to_e7(lat), y=deg_to_e7(lon))
 
-    def centre(k):
-        m = (t >= join + (k - 1) * lap) & (t <= join + k * lap)
-        st = circle_stats(e[m], n[m])
-        return math.hypot(st.center_east_m, st.center_north_m), st.fit_radius_m
-
-    (off1, r1), (off3, r3) = centre(1), centre(3)
+    rep, ac, _item, lap_fit = _fly_edited_circle(tmp_path, "offcentre", shifted)
+    (off1, r1), (off3, r3) = [(lap_fit(k).center_offset_m, lap_fit(k).fit_radius_m) for k in (1, 3)]
     corr = rep["aircraft"][0]["in_flight"]["corrections"]
     print(f"\nSITL: centre commanded 25 m east; lap 1 flown {off1:.1f} m off (R {r1:.1f}), lap 3 {off3:.1f} m "
           f"off (R {r3:.1f}, planned {ac['radius_m']:.1f}); corrections "
