@@ -14,6 +14,19 @@ aircraft[i].radius_m and centre) by more than a stated tolerance (`Tolerance`: r
   storage, AP_Mission), PX4 a float. Never below the plan's `min_turn_radius_m` floor.
 - centre: shifted by minus the flown centre's offset when that exceeds the tolerance.
 A correction that the storage rounds back to the same item is not made (nothing can do better).
+
+How the rewritten item is uploaded and made to take effect differs (`rewrite_upload`):
+- ArduPlane keeps flying its in-memory copy of the current item after any upload
+  (AP_Mission::replace_cmd) until it is restarted with MAV_CMD_DO_SET_MISSION_CURRENT.
+- PX4 re-reads the current item as soon as an upload that changed the mission completes
+  (navigator MissionBase::updateMavlinkMission -> onMissionUpdate -> set_mission_items), and
+  takes the item the upload marks `current` as its current item (mavlink_mission.cpp
+  handle_mission_item: `if (wp.current) _transfer_current_seq = wp.seq`). The plan files mark
+  item 0, the take-off, current: uploaded as they are, PX4 in the air skips the take-off and
+  flies the mission again from the staging legs. So PX4 gets the loiter itself marked current
+  (nothing else), and needs no restart; it has none either: no module handles
+  MAV_CMD_DO_SET_MISSION_CURRENT, Commander answers UNSUPPORTED. Flown on PX4 SITL:
+  sitl_tests/data/px4/inflight.json.
 """
 
 from __future__ import annotations
@@ -170,3 +183,12 @@ def corrected_item(item: MissionItem, c: Correction, autopilot: str, alt_ref_m: 
                                    item.lat_deg, item.lon_deg, alt_ref_m)
         out = replace(out, x=int(round(lat * 1e7)), y=int(round(lon * 1e7)))
     return out
+
+
+def rewrite_upload(items: list[MissionItem], seq: int, autopilot: str) -> tuple[list[MissionItem], bool]:
+    """The mission to upload to rewrite loiter `seq` in flight, and whether the item must then be
+    restarted (MAV_CMD_DO_SET_MISSION_CURRENT) to take effect (module docstring): ArduPlane the
+    mission as it is, restarted; PX4 with only `seq` marked current, not restarted."""
+    if autopilot == "px4":
+        return [replace(it, current=1 if i == seq else 0) for i, it in enumerate(items)], False
+    return list(items), True

@@ -11,8 +11,12 @@ stated tolerance (`correct.Tolerance`: radius 3 m, centre 5 m), the loiter item 
 the vehicle (full mission upload and read-back verify; same item count, so ArduPlane keeps
 flying its in-memory copy meanwhile) and restarted with MAV_CMD_DO_SET_MISSION_CURRENT, which
 ArduPlane needs before it reads the new radius (AP_Mission::replace_cmd: "no effect until the
-command is restarted"). The circle is then measured afresh and corrected again if need be
-(at most `max_corrections` times). Corrections and the last measurement are in the report.
+command is restarted"). PX4 flies the new item the moment the upload completes, at the index the
+upload marks current: the loiter is uploaded marked current, and PX4 (which has no
+DO_SET_MISSION_CURRENT) is only confirmed on it with MISSION_SET_CURRENT, a no-op for the
+current index (`correct.rewrite_upload`; flown on PX4 SITL, sitl_tests/data/px4/inflight.json).
+The circle is then measured afresh and corrected again if need be (at most `max_corrections`
+times). Corrections and the last measurement are in the report.
 """
 
 from __future__ import annotations
@@ -27,7 +31,7 @@ from pathlib import Path
 
 from convoy_mav.control.circle import CircleWindow, FlownCircle
 from convoy_mav.control.correct import (Correction, RadiusRelation, Tolerance, arduplane_gain,
-                                        corrected_item, decide)
+                                        corrected_item, decide, rewrite_upload)
 from convoy_mav.control.phase import (FleetReference, SpeedCommander, fleet_lap_s, flown_angle,
                                       phase_speed_mps)
 from convoy_mav.control.schedule import AircraftTiming, FleetTiming, Track, timing_from_plan
@@ -195,14 +199,18 @@ def _rewrite_loiter(client: MissionClient, pm: PlanMissions, am: AircraftMission
     mission restored on failure) and restart it. '' on success, else what failed."""
     items = list(c.items)
     items[c.seq] = corrected_item(items[c.seq], corr, c.a.autopilot)
+    upload, restart = rewrite_upload(items, c.seq, c.a.autopilot)
     out = VehicleOutcome(am.name, client.sysid)
-    _run_vehicle_steps(replace(am, items=tuple(items)), client, pm, out, 3, lambda *_: None,
+    _run_vehicle_steps(replace(am, items=tuple(upload)), client, pm, out, 3, lambda *_: None,
                        threading.Event(), 0.0)
     if out.status != "verified":
         return f"rewrite not verified: {out.reason}; vehicle holds {out.holds}"
     c.items = items
     try:
-        set_mission_current(client, c.seq)
+        if restart:            # ArduPlane: the new item is read only when it is restarted
+            set_mission_current(client, c.seq)
+        else:                  # PX4 flies it already; confirmed current (a no-op if it is)
+            client.set_current(c.seq)
     except ConvoyMavError as exc:
         return f"rewritten, but not restarted: {exc}"
     return ""

@@ -232,8 +232,11 @@ class LocalGeodetic:
 
 
 def _same_item(a: SimItem, b: SimItem) -> bool:
-    return (a.command, a.frame, a.x, a.y, a.z, a.param1, a.param2, a.param3, a.param4) == \
-        (b.command, b.frame, b.x, b.y, b.z, b.param1, b.param2, b.param3, b.param4)
+    def same(x: float, y: float) -> bool:       # NaN (a field not set) equals NaN
+        return x == y or (x != x and y != y)
+    return (a.command, a.frame, a.x, a.y) == (b.command, b.frame, b.x, b.y) and all(
+        same(x, y) for x, y in ((a.z, b.z), (a.param1, b.param1), (a.param2, b.param2),
+                                (a.param3, b.param3), (a.param4, b.param4)))
 
 
 def _wrap_pi(a: float) -> float:
@@ -483,17 +486,32 @@ class Aircraft:
                                          roll_limit_deg=math.degrees(self._roll_limit_rad()))
 
     # ------------------------------------------------------------------ commands
-    def set_mission(self, items: list[SimItem]) -> None:
-        """Replace the stored mission (the full list as this autopilot stores it)."""
+    def set_mission(self, items: list[SimItem], current_seq: int = -1) -> None:
+        """Replace the stored mission (the full list as this autopilot stores it).
+
+        current_seq: the item the upload marked current (-1: none); PX4 makes it its current
+        item, ArduPilot ignores it (pass -1)."""
         old = self._mission
         cur = self._current_seq
+        if not self._ap:
+            if len(old) == len(items) and all(_same_item(a, b) for a, b in zip(old, items)):
+                # PX4 keys a mission by the CRC of its items (the current flag not included):
+                # the same mission again is not even handed to the navigator
+                # (MavlinkMissionManager::handle_mission_item "Only need to update if the
+                # mission actually changed")
+                return
+            if 0 <= current_seq < len(items):
+                cur = current_seq
         # ArduPlane flies its in-memory copy of the current nav command: a re-uploaded mission
         # ("replace_cmd ... will have no effect until the command is restarted", AP_Mission.cpp)
         # changes it only at MISSION_SET_CURRENT / DO_SET_MISSION_CURRENT. PX4 re-reads it at
-        # once: a new mission_id while active resets the triplets at the same index
-        # (navigator MissionBase::onMissionUpdate; PX4 02e73e3b, read, not flown).
-        keep = (self._mode == "AUTO" and cur < len(old) and cur < len(items)
+        # once: a new mission while active resets the triplets and flies the current item of the
+        # new mission, the one the upload marked current, else the same index
+        # (MissionBase::updateMavlinkMission -> onMissionUpdate; flown on PX4 SITL 02e73e3b:
+        # sitl_tests/data/px4/inflight.json).
+        keep = (self._mode == "AUTO" and cur == self._current_seq and cur < len(old) and cur < len(items)
                 and (self._ap or _same_item(old[cur], items[cur])))
+        self._current_seq = cur
         self._mission = list(items)
         self._enu = []
         for it in self._mission:

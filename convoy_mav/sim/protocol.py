@@ -180,6 +180,7 @@ class _Transfer:
     last_request_s: float
     pending: list[WireItem]
     int_mode: bool = True
+    current_seq: int = -1      # the item the upload marks current (PX4's _transfer_current_seq)
 
 
 class MissionServer:
@@ -212,6 +213,9 @@ class MissionServer:
         self.transfer: _Transfer | None = None
         self._last_upload_partner: tuple[int, int] | None = None
         self._last_upload_seq = -1        # PX4: re-ACK a duplicate of the final item
+        # the item the last completed mission upload marked current, -1 none (PX4 makes it its
+        # current item: see take_uploaded_current)
+        self._uploaded_current_seq = -1
 
     # -- queries ---------------------------------------------------------------------------
     @property
@@ -233,6 +237,13 @@ class MissionServer:
         if self.p.name == "ardupilot":
             return ardupilot_stored(item)
         return px4_stored(item)
+
+    def take_uploaded_current(self) -> int:
+        """The seq the last completed mission upload marked current (-1: none), once. PX4 makes
+        it the current item (mavlink_mission.cpp handle_mission_item: `if (wp.current)
+        _transfer_current_seq = wp.seq`, then update_active_mission with it)."""
+        seq, self._uploaded_current_seq = self._uploaded_current_seq, -1
+        return seq
 
     def mission_items(self) -> list[WireItem]:
         """The mission as it reads back (ArduPilot: item 0 is the current home)."""
@@ -346,6 +357,8 @@ class MissionServer:
             if self.p.name == "px4":
                 out.insert(0, statustext(2, "IGN MISSION_ITEM: Invalid item"))
             return out
+        if item.current:
+            tr.current_seq = item.seq
         item = replace(item, mission_type=mtype, current=0)
         if self.p.atomic_upload:
             tr.pending.append(item)
@@ -364,6 +377,8 @@ class MissionServer:
         self._last_upload_partner, self._last_upload_seq = src, item.seq
         if self.p.atomic_upload:
             self.store[mtype] = tr.pending
+        if mtype == MISSION:
+            self._uploaded_current_seq = tr.current_seq
         self.on_change(mtype)
         out = [ack(src, mavlink.MAV_MISSION_ACCEPTED, mtype)]
         if self.p.name == "ardupilot" and mtype == MISSION:

@@ -294,6 +294,7 @@ class Vehicle:
 
     def _push_mission(self) -> None:
         items = self.protocol.mission_items()
+        uploaded_current = self.protocol.take_uploaded_current()
         if self.personality.name == "px4":
             # PX4's navigator checks every new mission (FeasibilityChecker); a rejected one stays
             # stored but MISSION_START is denied
@@ -309,7 +310,8 @@ class Vehicle:
         self.aircraft.set_mission([self._SimItem(seq=i.seq, frame=i.frame, command=i.command,
                                                  param1=i.param1, param2=i.param2, param3=i.param3,
                                                  param4=i.param4, x=i.x, y=i.y, z=i.z,
-                                                 autocontinue=i.autocontinue) for i in items])
+                                                 autocontinue=i.autocontinue) for i in items],
+                                  current_seq=uploaded_current if self.personality.name == "px4" else -1)
 
     def load_mission(self, items: list[WireItem]) -> None:
         """Store a mission directly (benchmarks and fixtures; a GCS uploads over MAVLink)."""
@@ -596,6 +598,10 @@ class Vehicle:
         n = self.protocol.count(MISSION)
         if self.personality.home_slot and seq == 0 and n > 1:
             seq = 1                                         # ArduPilot never flies the home slot
+        if self.personality.name == "px4" and self.aircraft.mode == "AUTO" and seq == self.aircraft.current_seq:
+            # PX4: the same index again publishes an unchanged mission topic, which the navigator
+            # ignores (MissionBase::checkMissionDataChanged): the item is not restarted
+            return [self._mission_current()]
         if not 0 <= seq < n or not self.aircraft.set_current(seq):
             return [statustext(2, "WPM: WP CURR CMD: Not in list" if self.personality.name == "px4"
                                else f"Mission seq {seq} not valid")]
@@ -638,6 +644,10 @@ class Vehicle:
             return [self._ack(command, R.MAV_RESULT_ACCEPTED if ok else R.MAV_RESULT_FAILED, src),
                     self._heartbeat(), self._mission_current()]
         if command == R.MAV_CMD_DO_SET_MISSION_CURRENT:
+            if self.personality.name == "px4":
+                # no PX4 module handles it: Commander::handle_command answers UNSUPPORTED (its
+                # default case); PX4 changes the current item by MISSION_SET_CURRENT only
+                return [self._ack(command, R.MAV_RESULT_UNSUPPORTED, src)]
             out = self._set_current(int(p[0]))
             ok = out and out[0].get_type() == "MISSION_CURRENT"
             return [self._ack(command, R.MAV_RESULT_ACCEPTED if ok else R.MAV_RESULT_DENIED, src)] + out
