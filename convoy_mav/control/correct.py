@@ -21,12 +21,13 @@ How the rewritten item is uploaded and made to take effect differs (`rewrite_upl
 - PX4 re-reads the current item as soon as an upload that changed the mission completes
   (navigator MissionBase::updateMavlinkMission -> onMissionUpdate -> set_mission_items), and
   takes the item the upload marks `current` as its current item (mavlink_mission.cpp
-  handle_mission_item: `if (wp.current) _transfer_current_seq = wp.seq`). The plan files mark
-  item 0, the take-off, current: uploaded as they are, PX4 in the air skips the take-off and
-  flies the mission again from the staging legs. So PX4 gets the loiter itself marked current
-  (nothing else), and needs no restart; it has none either: no module handles
-  MAV_CMD_DO_SET_MISSION_CURRENT, Commander answers UNSUPPORTED. Flown on PX4 SITL:
-  sitl_tests/data/px4/inflight.json.
+  handle_mission_item: `if (wp.current) _transfer_current_seq = wp.seq`; none marked: the same
+  index). The plan files mark item 0, the take-off, current: uploaded as they are, PX4 in the
+  air skips the take-off (Mission::setActiveMissionItems) and flies the mission again from the
+  staging legs. So PX4 gets the loiter itself marked current (nothing else), and needs no
+  restart; it has none either: no module handles MAV_CMD_DO_SET_MISSION_CURRENT, Commander
+  answers UNSUPPORTED. Flown on PX4 SITL 02e73e3b: sitl_tests/data/px4/inflight.json (probes)
+  and sitl_tests/px4/test_px4_inflight.py (the correction).
 """
 
 from __future__ import annotations

@@ -209,10 +209,13 @@ def _rewrite_loiter(client: MissionClient, pm: PlanMissions, am: AircraftMission
     try:
         if restart:            # ArduPlane: the new item is read only when it is restarted
             set_mission_current(client, c.seq)
-        else:                  # PX4 flies it already; confirmed current (a no-op if it is)
+        else:
+            # PX4 flies it already; confirmed current by MISSION_SET_CURRENT, a no-op for the
+            # current index (handle_mission_set_current publishes the same mission, which
+            # MissionBase::checkMissionDataChanged ignores)
             client.set_current(c.seq)
     except ConvoyMavError as exc:
-        return f"rewritten, but not restarted: {exc}"
+        return f"rewritten, but not {'restarted' if restart else 'confirmed current'}: {exc}"
     return ""
 
 

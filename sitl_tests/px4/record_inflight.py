@@ -1,5 +1,5 @@
 """Record what PX4's own SITL does with a mission rewritten while it flies the loiter item
-(sitl_tests/data/px4/inflight.json + inflight.tlog; see that folder's README.md).
+(sitl_tests/data/px4/inflight.json; see that folder's README.md).
 
 Run inside a private network namespace, with PX4_SITL_DIR naming the built tree:
 
@@ -8,17 +8,19 @@ Run inside a private network namespace, with PX4_SITL_DIR naming the built tree:
 
 One fresh SIH fixed-wing instance (sysid 1) flies SMALL_SCENARIO (one aircraft, a 52.3 m circle
 about 300 m north of the launch point) with its protection loiter commanded 20 % wide. Once it
-flies the loiter item, probes, each followed by enough flying to measure the circle:
+flies the loiter item, probes, each followed by two laps (`--laps`) to measure the circle:
   set_current_cmd   MAV_CMD_DO_SET_MISSION_CURRENT on the loiter item: PX4's COMMAND_ACK
   upload_item0_current  the mission uploaded again as the plan files have it (item 0 marked
-                    current, as every QGC/.waypoints mission is), loiter at the planned radius
+                    current, as every QGC/.waypoints mission is), loiter at the planned radius;
+                    watched for ITEM0_FLY_S only
   mission_set_current  MISSION_SET_CURRENT back to the loiter item
   upload_loiter_current  uploaded with only the loiter item marked current, radius 20 % wide
   upload_none_current  uploaded with no item marked current, planned radius
 Each probe's MISSION_CURRENT seqs, what PX4 said, and the flown radius per lap after it (fit to
-GLOBAL_POSITION_INT about the commanded centre) go in inflight.json; the tlog keeps
-GLOBAL_POSITION_INT at 5 Hz and MISSION_CURRENT/HEARTBEAT/STATUSTEXT/COMMAND_ACK (time.time()
-stamps) so CI can fly the same probes on the fake PX4 and compare.
+GLOBAL_POSITION_INT about the commanded centre), in vehicle seconds, go in inflight.json, so CI
+can fly the same probes (`ProbeRun`) on the fake PX4 and compare. The raw flight (inflight.tlog:
+GLOBAL_POSITION_INT at 5 Hz, MISSION_CURRENT, HEARTBEAT, STATUSTEXT, COMMAND_ACK) is left in
+--workdir with PX4's own logs.
 """
 
 from __future__ import annotations
