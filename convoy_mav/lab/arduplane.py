@@ -35,6 +35,8 @@ SITL_LIKE_PARAMS: dict[str, float] = {
     "WP_RADIUS": 50.0,            # plane.parm (firmware default 90)
     "WP_LOITER_RAD": 80.0,        # plane.parm (firmware default 60)
     "ROLL_LIMIT_DEG": 65.0,       # plane.parm: the SITL banks to 65 deg whatever the plan assumes
+    "RLL2SRV_TCONST": 0.25,       # plane.parm (firmware default 0.5): a quicker roll
+    "SIM_WIND_T_ALT": 60.0,       # SITL's SIM_WIND_T 0 / SIM_WIND_T_ALT 60: sqrt profile below 60 m
 }
 
 

@@ -80,6 +80,7 @@ ARDUPILOT_DEFAULTS: dict[str, float] = {
     "WP_LOITER_RAD": 60.0,        # m; negative makes CCW the default direction
     "WP_RADIUS": 90.0,            # m, waypoint acceptance
     "ROLL_LIMIT_DEG": 45.0,
+    "RLL2SRV_TCONST": 0.5,        # s, roll controller time constant (the roll lag)
     "AIRSPEED_CRUISE": 22.0,      # m/s EAS (formerly TRIM_ARSPD_CM)
     "AIRSPEED_MIN": 10.0,
     "AIRSPEED_MAX": 30.0,
@@ -99,6 +100,8 @@ ARDUPILOT_DEFAULTS: dict[str, float] = {
     "SIM_ARSPD_ERR": 0.0,         # airspeed calibration error: true airspeed flown = expected * (1 + this)
     "SIM_TKOFF_ROLL_DELAY_S": 0.8,   # SITL: the take-off roll begins 0.8 s after AUTO is acknowledged
     "SIM_TKOFF_SPEED_RATIO": 1.22,   # SITL's full-throttle climb-out reaches 26.5-27.4 m/s EAS for 22
+    "SIM_WIND_T_ALT": 0.0,        # > 0: wind weaker below this height, as ArduPilot SITL's (its 60 m)
+    "ALT_SLOPE_MIN": 15.0,        # m; smaller altitude changes between waypoints are not sloped
 }
 
 PX4_DEFAULTS: dict[str, float] = {
@@ -161,7 +164,7 @@ class _Nav:
     __slots__ = ("kind", "seq", "a_e", "a_n", "b_e", "b_n", "c_e", "c_n", "radius_m",
                  "direction", "alt_m", "hold", "hold_value", "xtrack", "force_heading",
                  "on_circle", "sum_deg", "last_bearing", "t_start_s", "exiting", "done",
-                 "turn_angle_deg")
+                 "turn_angle_deg", "accept_m", "slope_from_m")
 
     def __init__(self, kind: str, seq: int = -1):
         self.kind = kind          # "ground" "takeoff" "line" "loiter" "land" "wings_level"
@@ -182,6 +185,8 @@ class _Nav:
         self.exiting = False
         self.done = False
         self.turn_angle_deg = 90.0    # turn onto the next leg (ArduPlane's next_turn_angle)
+        self.accept_m = 0.0           # the item's own acceptance radius (0: the autopilot's)
+        self.slope_from_m = None      # ArduPlane's altitude slope: altitude at the leg's start
 
 
 class LocalGeodetic:
@@ -303,6 +308,7 @@ class Aircraft:
         self._nav = _Nav("ground")
         self._prev_e = 0.0
         self._prev_n = 0.0
+        self._prev_alt_m = 0.0
         self._eas_target = self._cruise_eas()
         self._alt_target_m = self._s.up_m
         self._bank_cmd = 0.0
@@ -629,11 +635,17 @@ class Aircraft:
         if self._carry_s < 0.0:
             self._carry_s = 0.0
         s = self._s
+        t_alt = self.params.get("SIM_WIND_T_ALT", 0.0)
         for _ in range(n):
             if self._ticks % NAV_DIVIDER == 0:
                 self._nav_tick()
             we = self._wind_e + self._gusts.east_mps
             wn = self._wind_n + self._gusts.north_mps
+            if t_alt > 0.0 and s.up_m < t_alt:
+                # ArduPilot SITL's default wind profile (SITL_State.cpp, SIM_WIND_T 0): the wind
+                # speed times sqrt(height / SIM_WIND_T_ALT) below that height
+                k = math.sqrt(max(s.up_m, 0.0) / t_alt)
+                we, wn = we * k, wn * k
             advance(s, self._limits, TICK_S, bank_cmd_rad=self._bank_cmd,
                     climb_cmd_mps=self._climb_cmd, eas_cmd_mps=self._eas_cmd(),
                     eas2tas=self._k_tas, wind_east_mps=we, wind_north_mps=wn,
@@ -824,6 +836,16 @@ class Aircraft:
             nav = _Nav("line", seq)
             nav.a_e, nav.a_n = self._prev_e, self._prev_n
             nav.b_e, nav.b_n, nav.alt_m = self._item_pos(seq)
+            if ap:
+                # ArduPlane keeps p2 as the acceptance radius, whole metres up to 255
+                # (AP_Mission: LOWBYTE of p1); verify_nav_wp uses it instead of turn_distance()
+                nav.accept_m = float(min(255, max(0, int(it.param2))))
+                # setup_alt_slope() in AUTO: above 20 m (or descending) the altitude changes
+                # linearly along the leg from the previous waypoint's, unless by < ALT_SLOPE_MIN
+                slope_min = self.params.get("ALT_SLOPE_MIN", 15.0)      # <= 0: never sloped
+                if self._mode == "AUTO" and (s.up_m > 20.0 or nav.alt_m < s.up_m) and \
+                        slope_min > 0.0 and abs(nav.alt_m - self._prev_alt_m) >= slope_min:
+                    nav.slope_from_m = self._prev_alt_m
             if math.hypot(nav.b_e - nav.a_e, nav.b_n - nav.a_n) < 1.0:
                 nav.a_e, nav.a_n = s.east_m, s.north_m
             nxt = self._next_nav_pos(seq)
@@ -911,6 +933,8 @@ class Aircraft:
             self._prev_e, self._prev_n = nav.b_e, nav.b_n
         else:
             self._prev_e, self._prev_n = self._s.east_m, self._s.north_m
+        # prev_WP_loc's altitude: the item's for a waypoint or loiter, else where the aircraft is
+        self._prev_alt_m = nav.alt_m if nav.kind in ("line", "loiter") else self._s.up_m
         self._start_at(max(self._do_done_upto, seq) + 1)
 
     def _mission_end(self) -> None:
@@ -951,10 +975,14 @@ class Aircraft:
         """The SIM_* parameters (settable over PARAM_SET) are the airframe's physics."""
         k = self.params.get("SIM_TURN_EFF", self._base_limits.turn_efficiency)
         t = self.params.get("SIM_AIR_TEMP_C", self._base_limits.air_temp_c)
-        if k != self._limits.turn_efficiency or t != self._limits.air_temp_c:
+        # ArduPlane's roll controller time constant is the closed-loop roll lag
+        tau = self.params.get("RLL2SRV_TCONST", self._base_limits.roll_tau_s) if self._ap \
+            else self._base_limits.roll_tau_s
+        if k != self._limits.turn_efficiency or t != self._limits.air_temp_c or tau != self._limits.roll_tau_s:
             if not 0.05 <= k <= 1.0:
                 k = min(max(k, 0.05), 1.0)
-            self._limits = replace(self._base_limits, turn_efficiency=k, air_temp_c=t)
+            self._limits = replace(self._base_limits, turn_efficiency=k, air_temp_c=t,
+                                   roll_tau_s=min(max(tau, 0.05), 2.0))
 
     # --- the 10 Hz loop
     def _nav_tick(self) -> None:
@@ -990,6 +1018,13 @@ class Aircraft:
             lat_acc = gd.l1_waypoint(s.east_m, s.north_m, s.vel_east_mps, s.vel_north_mps,
                                      nav.a_e, nav.a_n, nav.b_e, nav.b_n,
                                      self._period(), self._damping())
+            if nav.slope_from_m is not None:
+                # set_target_altitude_proportion(): next alt - offset * (1 - wp_proportion)
+                abx, aby = nav.b_e - nav.a_e, nav.b_n - nav.a_n
+                ab2 = abx * abx + aby * aby
+                prop = ((s.east_m - nav.a_e) * abx + (s.north_m - nav.a_n) * aby) / ab2 if ab2 > 1.0 else 1.0
+                prop = min(1.0, max(0.0, prop))
+                self._alt_target_m = nav.alt_m - (nav.alt_m - nav.slope_from_m) * (1.0 - prop)
             if self._mode == "AUTO" and self._wp_reached(nav):
                 self._nav_finished()
         elif kind == "takeoff":
@@ -1061,7 +1096,9 @@ class Aircraft:
         dist = math.hypot(de, dn)
         gs = math.hypot(s.vel_east_mps, s.vel_north_mps)
         l1 = gd.l1_distance_m(self._period(), self._damping(), max(gs, 0.1))
-        if self._ap:
+        if self._ap and nav.accept_m > 0.0:
+            acc = nav.accept_m                            # the item's own acceptance radius
+        elif self._ap:
             # turn_distance(): WP_RADIUS * EAS2TAS^2 (the autopilot's estimate), at most L1,
             # shrunk linearly for turns under 90 degrees
             k2 = eas2tas_isa(s.up_m + self._field_elev_m) ** 2

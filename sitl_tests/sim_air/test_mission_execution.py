@@ -410,6 +410,21 @@ def test_ardupilot_waypoint_acceptance_shrinks_for_straight_legs():
     assert abs(1500.0 - row[straight][2]) < 5.0           # 0-degree turn: at the point itself
 
 
+def test_ardupilot_waypoint_own_acceptance_radius_overrides_turn_distance():
+    # AP_Mission keeps NAV_WAYPOINT p2 as LOWBYTE(p1), verify_nav_wp's acceptance distance:
+    # with 1 m the 90-degree corner is left only at its finish line, not ~84 m before it
+    a = _airborne(start_heading_deg=0.0)
+    m = Mission("ardupilot")
+    corner = m.add(CMD_NAV_WAYPOINT, p2=1.0, at=(0.0, 1500.0))
+    m.add(CMD_NAV_WAYPOINT, at=(2000.0, 1500.0))
+    _start(a, m)
+    events, s = fly(a, 120.0)
+    t = next(t for t, e in _of(events, "reached") if e.seq == corner)
+    row = s[np.searchsorted(s[:, 0], t)]
+    assert 1500.0 - 1.0 < row[2] < 1500.0 + 5.0          # the finish line (10 Hz checks, 0.1 s samples)
+    assert abs(row[1]) < 3.0                             # on the line, not cutting the corner
+
+
 @pytest.mark.parametrize("personality", BOTH)
 def test_rewritten_current_loiter_takes_effect_when_restarted(personality):
     """ArduPlane flies its in-memory copy of the current nav command: a re-uploaded loiter
