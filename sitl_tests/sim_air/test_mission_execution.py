@@ -449,3 +449,38 @@ def test_rewritten_current_loiter_takes_effect_when_restarted(personality):
         assert kept == pytest.approx(before, abs=0.5)       # no effect until restarted
     else:
         assert kept == pytest.approx(after, abs=0.5)
+
+
+def test_ardupilot_slopes_the_climb_along_the_leg():
+    # setup_alt_slope(): above 20 m the target altitude changes linearly along the leg from the
+    # previous waypoint's (ArduPlane SITL logs: 40-60 m halfway along a 30 -> 100 m leg), unless
+    # ALT_SLOPE_MIN is 0 (then as fast as TECS climbs)
+    def halfway_alt(slope_min):
+        a = make("ardupilot", start_heading_deg=0.0)
+        a.params["ALT_SLOPE_MIN"] = slope_min
+        m = Mission("ardupilot")
+        m.add(CMD_NAV_TAKEOFF, alt=30.0)
+        m.add(CMD_NAV_WAYPOINT, at=(0.0, 2500.0), alt=100.0)
+        _start(a, m)
+        _, s = fly(a, 200.0, until=lambda ac: ac.north_m > 1300.0)
+        return s[-1, 3]
+    assert 55.0 < halfway_alt(15.0) < 75.0
+    assert halfway_alt(0.0) > 95.0
+
+
+def test_sitl_wind_profile_is_weaker_near_the_ground():
+    # ArduPilot SITL (SIM_WIND_T 0): wind speed * sqrt(height / 60 m) below 60 m; the take-off
+    # to 30 m drifts less downwind with it than in the fake's default uniform wind
+    def drift(t_alt):
+        a = make("ardupilot", start_heading_deg=0.0, wind_speed_mps=6.0, wind_from_deg=270.0)
+        a.params["SIM_WIND_T_ALT"] = t_alt
+        m = Mission("ardupilot")
+        to = m.add(CMD_NAV_TAKEOFF, alt=30.0)
+        m.add(CMD_NAV_WAYPOINT, at=(0.0, 2500.0), alt=30.0)
+        _start(a, m)
+        events, s = fly(a, 60.0)
+        t = next(t for t, e in _of(events, "reached") if e.seq == to)
+        return float(s[np.searchsorted(s[:, 0], t), 1])
+    uniform, profile = drift(0.0), drift(60.0)
+    assert uniform > 3.0                                  # east, downwind
+    assert 0.3 * uniform < profile < 0.85 * uniform
