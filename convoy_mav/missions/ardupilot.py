@@ -94,6 +94,13 @@ def build(plan, ap, f, opts, *, timing: str = "mission") -> tuple[list[MissionIt
                                x=x, y=y, z=C.q(opts.takeoff_alt_m))
     where["speed"] = add(command=C.DO_CHANGE_SPEED, frame=FRAME_MISSION, param1=0.0,
                          param2=C.q(ap.airspeed_mps), param3=-1.0)
+    if f.departure is not None:
+        # the turn toward the staging circle, made at W for every aircraft alike: p2 is
+        # ArduPlane's acceptance radius (AP_Mission: LOWBYTE(p1), whole metres); a small one makes
+        # it switch legs at W's finish line instead of WP_RADIUS-scaled-by-turn-angle before it
+        x, y = C.enu_to_e7(plan, *f.departure)
+        where["departure"] = add(command=C.NAV_WAYPOINT, frame=rel, param2=float(round(opts.departure_accept_m)),
+                                 x=x, y=y, z=C.q(f.transit_alt_m))
     x, y = C.enu_to_e7(plan, *f.arrive)
     where["staging_arrive"] = add(command=C.NAV_WAYPOINT, frame=rel, x=x, y=y, z=C.q(f.transit_alt_m))
     x, y = C.enu_to_e7(plan, *f.staging_center)

@@ -16,6 +16,7 @@ Two timing forms share one geometry and one timeline:
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, replace
 
@@ -120,6 +121,9 @@ def options_from_plan(plan, *, air_temp_c: float | None = None, **overrides) -> 
         eas2tas=k,
         ardupilot_radius_scale=k_isa * k_isa,
         launch_heading_deg=_launch_heading_deg(plan),
+        departure_m=ARDUPILOT_DEPARTURE_M if _launch_heading_deg(plan) is not None else 0.0,
+        launch_turn_roll_deg=float((getattr(sc, "autopilot", None) or AutopilotSpec()).roll_limit_deg),
+        roll_tau_s=float((getattr(sc, "autopilot", None) or AutopilotSpec()).roll_time_constant_s),
         loiter=_loiter_model(plan, k, k_isa),
         launch_alt_amsl_m=float(plan.launch_alt_amsl_m),
     )
@@ -146,6 +150,13 @@ def _dialect(ap):
     return d
 
 
+# With a common launch heading, ArduPlane aircraft fly this far (metres) on it beyond the take-off
+# point, to a departure waypoint at their transit altitude, before turning toward their staging
+# circles (timeline._climbout): the take-off drift, the climb and the wind near the ground are
+# then common to the fleet. 600 m at 22 m/s is a 27 s leg: ArduPlane's altitude slope climbs
+# 70 m on it at 2.6 m/s, within TECS_CLMB_MAX (5 m/s) and the plan's 3 m/s.
+ARDUPILOT_DEPARTURE_M = 600.0
+
 # FW_R_LIM default: the roll limit of PX4's turn after take-off (its NPFG is not L1; the L1
 # capture in timeline.line_capture stands in for it)
 PX4_ROLL_LIMIT_DEG = 50.0
@@ -156,14 +167,72 @@ JOIN_TRIES = 24   # join times tried per aircraft, spread over one lap before th
 LAUNCH_TURN_MAX_DEG = 60.0
 
 
+# What the shared departure cannot make common to the fleet, as measured on ArduPilot SITL (lab
+# matrix, sea level, 2 % cells): the loiters' lap came out 0.6-0.8 % longer than timed (flown
+# radius 0.7-0.9 m wider than the model's, true airspeed 0.3 % lower), which moves an aircraft
+# that joins its circle earlier than the fleet's join time by that fraction of the difference
+# (joining together, a lap error is common); and the turn at the departure waypoint, flown up
+# to ~0.1 s off the L1 model in still air (5-50 deg turns) but ~0.3 s for a 23 deg turn in
+# 6 m/s wind. A join is chosen to minimise the sum of the two.
+LAP_ERROR_FRAC = 0.008
+DEPARTURE_TURN_MAX_DEG = 90.0           # beyond it L1 loses more than 2 s to the turn
+TURN_ERROR_S_PER_DEG = 0.002            # still air
+TURN_ERROR_S_PER_DEG_PER_WIND = 0.0017  # more per m/s of wind
+
+
+def _join_cost_s(f: tl.Flight, t_join: float, opts: tl.Options) -> float:
+    """Expected entry error (seconds) this flight adds of its own: join earlier than the
+    fleet's t_join, and the turn at the departure waypoint."""
+    w = math.hypot(opts.wind_e_mps, opts.wind_n_mps)
+    return LAP_ERROR_FRAC * max(0.0, t_join - f.t_join_s) \
+        + (TURN_ERROR_S_PER_DEG + TURN_ERROR_S_PER_DEG_PER_WIND * w) * abs(f.launch_turn_deg)
+
+
 def _flight(plan, ap, opts: tl.Options, t_join: float, transit_alt: float) -> tl.Flight:
     """The aircraft's flight joining its slot at t_join or up to one lap earlier: the join point
     moves round the circle with the join time, which changes the staging geometry; the first
     one with a safe exit arc wins (with a common launch heading: the first that also turns at
     most LAUNCH_TURN_MAX_DEG after take-off and reaches its layer before staging, else the one
-    turning least)."""
+    turning least). ArduPlanes sharing a departure leg take the join of least _join_cost_s
+    within those limits instead."""
+    if not (ap.autopilot == "ardupilot" and opts.departure_m > 0 and opts.takeoff
+            and opts.launch_heading_deg is not None):
+        return next(_flight_choices(plan, ap, opts, t_join, transit_alt))
+    best, best_cost, tried, last = None, math.inf, [], None
+    for j in range(JOIN_TRIES):
+        if LAP_ERROR_FRAC * j * plan.lap_s / JOIN_TRIES >= best_cost:
+            break           # tried in order of join time: no later one can cost less
+        if best is None and len(tried) >= JOIN_TRIES // 3:
+            break           # a third of a lap of joins and none within the limits: no more searching
+        try:
+            f = _flight_at(plan, ap, opts, t_join - j * plan.lap_s / JOIN_TRIES, transit_alt,
+                           entries_after_s=t_join)
+        except MissionError as exc:
+            if "cannot reach" not in str(exc):
+                raise
+            last = exc
+            continue
+        tried.append(f)
+        if f.climb_short_m > 0.0 or abs(f.launch_turn_deg) > DEPARTURE_TURN_MAX_DEG:
+            continue
+        c = _join_cost_s(f, t_join, opts)
+        if c < best_cost:
+            best, best_cost = f, c
+    if best is not None:
+        return best
+    if not tried:
+        raise last
+    # none within the limits: as _flight_choices, the smallest turn, layer reached first
+    return min(tried, key=lambda f: (f.climb_short_m > 0, round(abs(f.launch_turn_deg), 1)))
+
+
+def _flight_choices(plan, ap, opts: tl.Options, t_join: float, transit_alt: float):
+    """The flights of _flight in order of preference: every join within the turn limit (first
+    the earliest tried), then the others by smallest turn. Raises the last MissionError when
+    there is none."""
     last = None
     found: list[tl.Flight] = []
+    good = 0
     for j in range(JOIN_TRIES):
         try:
             f = _flight_at(plan, ap, opts, t_join - j * plan.lap_s / JOIN_TRIES, transit_alt,
@@ -175,12 +244,16 @@ def _flight(plan, ap, opts: tl.Options, t_join: float, transit_alt: float) -> tl
             continue
         if f.launch_heading_deg is None or (f.climb_short_m == 0.0
                                             and abs(f.launch_turn_deg) <= LAUNCH_TURN_MAX_DEG):
-            return f
-        found.append(f)
-    if found:
-        # launched on a common heading and no join within the turn limit: the smallest turn
-        return min(found, key=lambda f: (f.climb_short_m > 0, round(abs(f.launch_turn_deg), 1)))
-    raise last
+            good += 1
+            yield f
+            if f.launch_heading_deg is None:
+                return          # lined up: no turn to choose by
+        else:
+            found.append(f)
+    if not good and not found:
+        raise last
+    # launched on a common heading and no join within the turn limit: the smallest turn
+    yield from sorted(found, key=lambda f: (f.climb_short_m > 0, round(abs(f.launch_turn_deg), 1)))
 
 
 def _flight_at(plan, ap, opts: tl.Options, t_join: float, transit_alt: float,
@@ -194,6 +267,8 @@ def _flight_at(plan, ap, opts: tl.Options, t_join: float, transit_alt: float,
         opts = replace(opts, loiter=replace(opts.loiter, autopilot=ap.autopilot))
     if ap.autopilot == "px4" and opts.launch_turn_roll_deg == tl.Options.launch_turn_roll_deg:
         opts = replace(opts, launch_turn_roll_deg=PX4_ROLL_LIMIT_DEG)
+    if ap.autopilot != "ardupilot" and opts.departure_m:
+        opts = replace(opts, departure_m=0.0)        # PX4 missions keep their take-off item's turn
     return tl.plan_flight(index=ap.index, name=ap.name, launch=_launch_enu(plan),
                           circle_center=(ap.center_e_m, ap.center_n_m),
                           circle_radius_m=_circle_cmd_m(ap),
@@ -241,6 +316,20 @@ def _join_time(offs: list[float], lap: float, m: int, lead_frac: float) -> tuple
     return t_entry - lead_frac * gap, t_entry
 
 
+def launch_clear_m(plan, opts: tl.Options) -> float:
+    """Distance from the launch point within which separation is not judged (metres): aircraft
+    leaving one launch point are not separated there by any plan; ArduPlanes launched on a common
+    heading also share the path to their departure waypoint, diverging only after it."""
+    if opts.launch_clear_m is not None:
+        return opts.launch_clear_m
+    clear = 2.0 * (opts.min_separation_m + max(ap.radius_m for ap in plan.aircraft))
+    if opts.departure_m > 0 and opts.launch_heading_deg is not None and opts.takeoff \
+            and any(ap.autopilot == "ardupilot" for ap in plan.aircraft):
+        clear += opts.takeoff_ground_run_m + max(0.0, opts.takeoff_alt_m - 5.0) / opts.takeoff_climb_gradient \
+            + opts.departure_m
+    return clear
+
+
 def build_fleet(plan, opts: tl.Options | None = None) -> Fleet:
     """Time every aircraft's flight; raise transit layers where tracks come too close."""
     if opts is None:
@@ -251,8 +340,8 @@ def build_fleet(plan, opts: tl.Options | None = None) -> Fleet:
     step = opts.layer_step_m or opts.min_separation_m
     # Aircraft leaving one launch point are not separated there by any plan: they launch one at
     # a time, and separation is judged once each is this far out.
-    clear = opts.launch_clear_m if opts.launch_clear_m is not None else \
-        2.0 * (opts.min_separation_m + max(ap.radius_m for ap in plan.aircraft))
+    clear = launch_clear_m(plan, opts)
+    same_departure = opts.departure_m > 0 and opts.launch_heading_deg is not None and opts.takeoff
     offs, lap_f = flown_slots(plan, opts)
     # the earliest cycle in which every aircraft can reach its join point
     flights = None
@@ -271,6 +360,10 @@ def build_fleet(plan, opts: tl.Options | None = None) -> Fleet:
         raise MissionError("no join time within 200 laps reaches every circle; check the launch position")
     # transit layers: greedy, in aircraft order, the lowest layer clearing every earlier aircraft.
     # A higher layer needs a longer climb; if it cannot make this join time, try a lap later.
+    # With a shared departure (ArduPlane, common launch heading), a later cycle is also tried when
+    # an aircraft would need a transit layer of its own: its climb would then differ from the
+    # fleet's, which the timeline models less well than a common one.
+    tries = []
     for m in range(m0, m0 + 4):
         t_join, t_entry = _join_time(offs, lap_f, m, opts.join_lead_frac)
         if m > m0:
@@ -281,22 +374,40 @@ def build_fleet(plan, opts: tl.Options | None = None) -> Fleet:
         for i in range(1, len(flights)):
             for layer in range(0, opts.max_layers + 1):
                 alt = plan.aircraft[i].altitude_m + layer * step
+                # on the common layer, another join of the same slot may clear the others: a
+                # transit layer makes this aircraft's climb its own (not common to the fleet)
                 try:
-                    cand = flights[i] if layer == 0 else _flight(plan, plan.aircraft[i], opts, t_join, alt)
+                    if layer == 0 and same_departure and flights[i].climb_short_m == 0.0:
+                        # lazily: each further join costs a layout search
+                        cands = itertools.chain([flights[i]], (
+                            c for c in itertools.islice(_flight_choices(plan, plan.aircraft[i], opts, t_join, alt),
+                                                        1, None)
+                            if c.climb_short_m == 0.0 and abs(c.launch_turn_deg) <= LAUNCH_TURN_MAX_DEG))
+                    elif layer == 0:
+                        cands = [flights[i]]
+                    else:
+                        cands = [_flight(plan, plan.aircraft[i], opts, t_join, alt)]
                 except MissionError as exc:
                     if "cannot reach" not in str(exc):
                         raise
                     continue
-                sep = tl.min_separation([*flights[:i], cand], wind, t_end_s=t_end, launch_clear_m=clear,
-                                        pairs_with=i, before_join_only=True)
-                if sep is None or sep.min_m >= opts.min_separation_m:
-                    flights[i], layers[i] = cand, layer
-                    break
+                for cand in cands:
+                    sep = tl.min_separation([*flights[:i], cand], wind, t_end_s=t_end, launch_clear_m=clear,
+                                            pairs_with=i, before_join_only=True)
+                    if sep is None or sep.min_m >= opts.min_separation_m:
+                        break
+                else:
+                    continue
+                flights[i], layers[i] = cand, layer
+                break
             else:
                 warnings.append(f"{plan.aircraft[i].name}: no transit layer up to {opts.max_layers} "
                                 f"clears min_separation_m {opts.min_separation_m:g} m")
-        if not warnings:
-            break
+        odd = sum(1 for lay in layers if lay) if same_departure else 0
+        tries.append((len(warnings), odd, m, t_join, t_entry, list(flights), list(layers), warnings))
+        if not warnings and (not odd or m > m0):
+            break       # an odd flight is worth one more cycle, not more (each costs a layout search)
+    _nw, _odd, _m, t_join, t_entry, flights, layers, warnings = min(tries, key=lambda x: x[:3])
     sep = tl.min_separation(flights, wind, t_end_s=max(f.t_join_s for f in flights) + plan.lap_s,
                             launch_clear_m=clear)
     if sep is not None and sep.min_m < opts.min_separation_m:

@@ -53,6 +53,20 @@ instead (_climbout): the climb-out straight on the heading, then the L1 capture 
 (line_capture), and the builder prefers joins whose first leg turns little (build.py); flown the
 same way the relative entry errors were within 0.7 s.
 
+Shared departure (ArduPlane, with a launch heading; Options.departure_m, build.py). Turning where
+the take-off completes left each aircraft's path before the hold its own in what the timeline
+cannot know well: the drift of ArduPlane's heading-hold take-off in wind, the climb that
+ArduPlane spreads over the leg to A (its altitude slope, altitude.cpp setup_alt_slope), and the
+wind near the ground (ArduPilot SITL's SIM_WIND_T default: the square-root profile below 60 m),
+all projected onto a different course per aircraft. On ArduPilot SITL in 6 m/s wind the first
+entries relative to the fleet spread over 2.1 s that way (half of it in the fake vehicles), for a
+2 % cell's 0.23 s of handoff slack. So every ArduPlane first flies the same leg: on the launch
+heading to a departure waypoint W, departure_m beyond the take-off point, at its transit
+altitude, whose 1 m acceptance radius (NAV_WAYPOINT p2) makes ArduPlane switch legs at W's finish
+line rather than WP_RADIUS-scaled-by-turn-angle before it; only then does each turn onto its line
+to A, from on a tracked line with that line's ground course (line_capture, with the autopilot's
+roll limit, Options.launch_turn_roll_deg). What differs per aircraft is that one turn.
+
 Frame: ENU metres about the convoy, angles CCW from east (radians); times in seconds after T0.
 """
 
@@ -110,6 +124,13 @@ class Options:
     # take-off item is placed on that heading for PX4 too; at the take-off altitude both turn
     # onto the line to A (L1 line capture from the heading error, see _climbout).
     launch_heading_deg: float | None = None
+    # With a launch heading: a departure waypoint W this far (metres) beyond the take-off point on
+    # the launch heading, at the transit altitude; the turn toward the staging circle is made there
+    # (0: turn where the take-off completes). See _climbout.
+    departure_m: float = 0.0
+    # acceptance radius written into W (ArduPlane NAV_WAYPOINT p2, whole metres; 0: the autopilot's
+    # own turn-ahead, WP_RADIUS scaled by the turn angle)
+    departure_accept_m: float = 1.0
     takeoff_ground_run_m: float = 41.0   # run to 5 m above the field (ArduPlane SITL logs, below)
     takeoff_ground_run_s: float = 3.4
     takeoff_climb_gradient: float = 0.4  # climb-out height gained per metre flown above 5 m (22 deg)
@@ -176,6 +197,8 @@ class Flight:
     events: tuple[Event, ...] = field(default=())
     launch_heading_deg: float | None = None   # Options.launch_heading_deg (None: lined up on A)
     launch_turn_deg: float = 0.0    # course change after take-off onto the line to A (+ left)
+    departure: tuple[float, float] | None = None   # W (Options.departure_m), None without one
+    t_departure_s: float = 0.0      # when the aircraft passes W
 
     @property
     def takeoff_heading_deg(self) -> float:
@@ -368,7 +391,8 @@ def capture_interp(delta_rad: float, course_rad: float, V: float, wind: tuple[fl
 
 
 def _climbout(launch: tuple[float, float], heading_deg: float, opts: Options, V: float,
-              wind: tuple[float, float], C: tuple[float, float], R_s: float, direction: int):
+              wind: tuple[float, float], C: tuple[float, float], R_s: float, direction: int,
+              transit_alt_m: float = 0.0):
     """Take-off on a given launch heading, then the leg to the staging circle (centre C).
 
     Both autopilots climb out straight on the launch heading to the take-off altitude (ArduPlane
@@ -381,6 +405,15 @@ def _climbout(launch: tuple[float, float], heading_deg: float, opts: Options, V:
     the staging circle; it starts on that line with its launch heading, so the leg costs the L1
     capture of a line from a heading error (line_capture) and then the rest of the line.
     Returns dict(TK, t_to, A, t_arr) or None when the line is too short to capture.
+
+    With opts.departure_m > 0 the turn is not made where the take-off completes but at a
+    departure waypoint W that far further on the launch heading, at the transit altitude, with a
+    1 m acceptance radius (ArduPlane switches legs only once past W's finish line, whatever
+    WP_RADIUS and the turn angle). Every aircraft then flies the same path to W: the take-off
+    drift in wind, the climb (ArduPlane slopes it over the leg TK->W) and the weaker wind near
+    the ground (ArduPilot SITL's SIM_WIND_T square-root profile below 60 m) are common to the
+    fleet. What differs per aircraft is only the turn at W, flown from on the line with the
+    line's ground course: the L1 capture that line_capture integrates.
     """
     th = math.radians(90.0 - heading_deg)
     u = (math.cos(th), math.sin(th))
@@ -389,21 +422,33 @@ def _climbout(launch: tuple[float, float], heading_deg: float, opts: Options, V:
     TK = (launch[0] + d_run * u[0], launch[1] + d_run * u[1])
     run_end = (launch[0] + opts.takeoff_ground_run_m * u[0], launch[1] + opts.takeoff_ground_run_m * u[1])
     t_to = opts.takeoff_ground_run_s + line_time_s(run_end, TK, V, wind)
-    A = tangent_point(TK, C, R_s, direction)
+    W = None
+    t_w = t_to
+    start = TK
+    if opts.departure_m > 0.0:
+        W = (TK[0] + opts.departure_m * u[0], TK[1] + opts.departure_m * u[1])
+        # L1 tracks the line TK->W: the ground course is the line's; the climb to the transit
+        # altitude is spread over it (ArduPlane's altitude slope), slowing the horizontal speed
+        vz = max(0.0, transit_alt_m - opts.takeoff_alt_m) * V / opts.departure_m
+        t_w = t_to + line_time_s(TK, W, V, wind, min(vz, 0.9 * V))
+        start = W
+        chi0 = th
+    A = tangent_point(start, C, R_s, direction)
     if A is None:
         return None
-    course = math.atan2(A[1] - TK[1], A[0] - TK[0])
-    gs_dir = groundspeed_mps(th, V, wind[0], wind[1])        # ground course on the launch heading
-    # ground course at take-off: the heading with the wind (the run is along the heading)
-    chi0 = math.atan2(V * math.sin(th) + wind[1], V * math.cos(th) + wind[0]) if gs_dir > 0 else th
+    course = math.atan2(A[1] - start[1], A[0] - start[0])
+    if W is None:
+        gs_dir = groundspeed_mps(th, V, wind[0], wind[1])        # ground course on the launch heading
+        # ground course at take-off: the heading with the wind (the run is along the heading)
+        chi0 = math.atan2(V * math.sin(th) + wind[1], V * math.cos(th) + wind[0]) if gs_dir > 0 else th
     delta = (chi0 - course + math.pi) % TWO_PI - math.pi
     t_cap, x_cap = capture_interp(delta, course, V, wind, opts)
-    d_line = math.hypot(A[0] - TK[0], A[1] - TK[1])
+    d_line = math.hypot(A[0] - start[0], A[1] - start[1])
     if d_line < x_cap + 1.0:
         return None
-    t_arr = t_to + t_cap + line_time_s((TK[0] + x_cap * math.cos(course), TK[1] + x_cap * math.sin(course)),
-                                       A, V, wind)
-    return dict(TK=TK, t_to=t_to, A=A, t_arr=t_arr, d_line=d_line, turn_rad=delta)
+    t_arr = t_w + t_cap + line_time_s((start[0] + x_cap * math.cos(course), start[1] + x_cap * math.sin(course)),
+                                      A, V, wind)
+    return dict(TK=TK, t_to=t_to, A=A, t_arr=t_arr, d_line=d_line, turn_rad=delta, W=W, t_w=t_w)
 
 
 def loiter_at(opts: Options, autopilot: str, alt_rel_m: float) -> LoiterModel:
@@ -491,7 +536,7 @@ def plan_flight(*, index: int, name: str, launch: tuple[float, float], circle_ce
                     t_leg=t_leg, d_tkA=math.hypot(A[0] - TK[0], A[1] - TK[1]))
 
     def layout_heading(E, C):
-        co = _climbout(launch, opts.launch_heading_deg, opts, V, wind, C, R_s, direction)
+        co = _climbout(launch, opts.launch_heading_deg, opts, V, wind, C, R_s, direction, transit_alt_m)
         if co is None:
             return None
         A, TK = co["A"], co["TK"]
@@ -502,9 +547,11 @@ def plan_flight(*, index: int, name: str, launch: tuple[float, float], circle_ce
         t_leg = line_time_s(E, J, V, wind)
         vz = min(opts.climb_rate_mps, 0.9 * V)
         # the climb to the layer follows the take-off altitude, on the line to A
-        short = max(0.0, (transit_alt_m - opts.takeoff_alt_m) - vz * co["d_line"] / V)
+        climb_on_m = co["d_line"] + (opts.departure_m if co["W"] is not None else 0.0)
+        short = max(0.0, (transit_alt_m - opts.takeoff_alt_m) - vz * climb_on_m / V)
         return dict(E=E, C=C, A=A, TK=TK, t_to=co["t_to"], t_arr=co["t_arr"], alpha=alpha,
-                    t_arc=t_arc, short=short, t_leg=t_leg, d_tkA=co["d_line"], turn_rad=co["turn_rad"])
+                    t_arc=t_arc, short=short, t_leg=t_leg, d_tkA=co["d_line"], turn_rad=co["turn_rad"],
+                    W=co["W"], t_w=co["t_w"])
 
     leg_min = max(opts.min_leg_factor * R_s, 1.3 * R_s)
     leg_span = V * lap_s * 2.5 + 4 * R_s
@@ -517,8 +564,10 @@ def plan_flight(*, index: int, name: str, launch: tuple[float, float], circle_ce
     base = np.array([g["t_arr"] + g["t_arc"] + g["t_leg"] if g is not None else np.inf for g in vals])
     pair_ok = ok[1:] & ok[:-1]
 
-    def total(leg: float, k: int) -> float:
+    def total(leg: float, k: int) -> float | None:
         gm = layout(leg)
+        if gm is None:
+            return None
         return gm["t_arr"] + gm["t_arc"] + k * lap_s + gm["t_leg"] - t_join_s
 
     best = None
@@ -539,11 +588,15 @@ def plan_flight(*, index: int, name: str, launch: tuple[float, float], circle_ce
                 for _ in range(50):   # bisection: the total time is continuous between grid points
                     mid = 0.5 * (lo + hi)
                     fm = total(mid, k)
+                    if fm is None:       # no layout between two that have one: not this crossing
+                        break
                     if (fm < 0) == (flo < 0):
                         lo, flo = mid, fm
                     else:
                         hi = mid
                 leg_k = 0.5 * (lo + hi)
+                if fm is None or layout(leg_k) is None:
+                    continue
                 cands.append((abs(layout(leg_k).get("turn_rad", 0.0)) if pick_turn else 0.0, k, leg_k))
             if cands and not pick_turn:
                 break
@@ -570,6 +623,8 @@ def plan_flight(*, index: int, name: str, launch: tuple[float, float], circle_ce
     ev = [Event("start", 0.0, launch[0], launch[1], 0.0)]
     if opts.takeoff:
         ev.append(Event("takeoff_done", g["t_to"], g["TK"][0], g["TK"][1], opts.takeoff_alt_m))
+    if g.get("W") is not None:
+        ev.append(Event("departure", g["t_w"], g["W"][0], g["W"][1], transit_alt_m))
     ev += [Event("staging_arrive", g["t_arr"], g["A"][0], g["A"][1], transit_alt_m),
            Event("staging_exit", t_exit, g["E"][0], g["E"][1], transit_alt_m),
            Event("join", t_join, J[0], J[1], circle_alt_m)]
@@ -585,7 +640,8 @@ def plan_flight(*, index: int, name: str, launch: tuple[float, float], circle_ce
                   t_join_s=t_join, entry_times_s=entries, exit_error_bound_s=exit_err,
                   climb_short_m=g["short"], staging_cmd_radius_m=R_s_cmd, circle_cmd_radius_m=circle_cmd,
                   events=tuple(ev), launch_heading_deg=opts.launch_heading_deg if opts.takeoff else None,
-                  launch_turn_deg=-math.degrees(g.get("turn_rad", 0.0)))
+                  launch_turn_deg=-math.degrees(g.get("turn_rad", 0.0)),
+                  departure=g.get("W"), t_departure_s=g.get("t_w", 0.0) if g.get("W") is not None else 0.0)
 
 
 _POS_CACHE: dict = {}
@@ -627,6 +683,15 @@ def _positions(f: Flight, t: np.ndarray, wind: tuple[float, float]) -> np.ndarra
         if ti <= t_tk and t_tk > 0:
             s = ti / t_tk
             out[idx] = (L[0] + s * (TK[0] - L[0]), L[1] + s * (TK[1] - L[1]), alt0 + s * (alt_tk - alt0))
+        elif f.departure is not None and ti <= f.t_departure_s:
+            W = f.departure
+            s = (ti - t_tk) / max(f.t_departure_s - t_tk, 1e-9)
+            out[idx] = (TK[0] + s * (W[0] - TK[0]), TK[1] + s * (W[1] - TK[1]),
+                        alt_tk + s * (f.transit_alt_m - alt_tk))
+        elif f.departure is not None and ti <= f.t_arrive_s:
+            W = f.departure
+            s = (ti - f.t_departure_s) / max(f.t_arrive_s - f.t_departure_s, 1e-9)
+            out[idx] = (W[0] + s * (A[0] - W[0]), W[1] + s * (A[1] - W[1]), f.transit_alt_m)
         elif ti <= f.t_arrive_s:
             span = max(f.t_arrive_s - t_tk, 1e-9)
             s = (ti - t_tk) / span
@@ -698,7 +763,10 @@ def retimed_first_entry_s(f: Flight, *, speed_factor: float, radius_delta_m: flo
     run_s = opts.takeoff_ground_run_s if opts.takeoff else 0.0
     t = run_s + line_time_s(f.launch, f.takeoff_point, V, wind) * (
         1.0 - (opts.takeoff_ground_run_m / max(math.dist(f.launch, f.takeoff_point), 1e-9) if opts.takeoff else 0.0))
-    t += line_time_s(f.takeoff_point, f.arrive, V, wind)
+    if f.departure is not None:
+        t += line_time_s(f.takeoff_point, f.departure, V, wind) + line_time_s(f.departure, f.arrive, V, wind)
+    else:
+        t += line_time_s(f.takeoff_point, f.arrive, V, wind)
     C, Rs = f.staging_center, f.staging_radius_m + radius_delta_m
     st = circle_track(C, Rs, f.direction, V, wind)
     pa = math.atan2(f.arrive[1] - C[1], f.arrive[0] - C[0])

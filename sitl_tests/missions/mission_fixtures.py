@@ -99,10 +99,11 @@ def mavsdk_ground(autopilot_id: int):
 
 
 def fly_mission(plan, ap, f, items, seqs, *, start_heading_deg: float, max_bank_deg: float,
-                t_end_s: float, release: bool = False) -> list[float]:
+                t_end_s: float, release: bool = False, params: dict | None = None) -> list[float]:
     """Fly one built mission on the project's simulated autopilot (lock-step, no sockets) and
     return the times (s after T0) it entered the convoy disk while flying its circle item.
-    release: the ground's release of form (b), setting the join item current at f.t_exit_s."""
+    release: the ground's release of form (b), setting the join item current at f.t_exit_s.
+    params: vehicle parameters set before the flight (e.g. lab.arduplane.SITL_LIKE_PARAMS)."""
     import math
 
     from convoy_mav.geo import geodetic2enu
@@ -113,6 +114,8 @@ def fly_mission(plan, ap, f, items, seqs, *, start_heading_deg: float, max_bank_
                   airspeed_mps=ap.airspeed_mps, max_bank_deg=max_bank_deg,
                   wind_speed_mps=plan.scenario.wind.speed_mps, wind_from_deg=plan.scenario.wind.from_deg,
                   start_heading_deg=start_heading_deg)
+    for k, v in (params or {}).items():
+        ac.params[k] = float(v)
     ac.set_mission([SimItem(seq=i.seq, frame=i.frame, command=i.command, param1=i.param1, param2=i.param2,
                             param3=i.param3, param4=i.param4, x=i.x, y=i.y, z=i.z) for i in items])
     # powered on and left to get its GPS origin before arming, as on the field: ArduPlane takes

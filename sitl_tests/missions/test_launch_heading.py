@@ -71,7 +71,9 @@ def test_fleet_launched_on_one_heading_flies_the_timeline(name):
     assert not [w for w in fleet.warnings if "below its transit altitude" in w], fleet.warnings
     for ap, f in zip(plan.aircraft, fleet.flights):
         assert f.takeoff_heading_deg == 0.0
-        assert abs(f.launch_turn_deg) <= B.LAUNCH_TURN_MAX_DEG + 1e-9
+        # ArduPlanes share a departure leg and may turn more at its end (build._join_cost_s)
+        limit = B.DEPARTURE_TURN_MAX_DEG if ap.autopilot == "ardupilot" else B.LAUNCH_TURN_MAX_DEG
+        assert abs(f.launch_turn_deg) <= limit + 1e-9
         tk = missions[ap.name][seqs[ap.name]["takeoff"]]        # on the heading (PX4 flies toward it)
         e, n, _ = geodetic2enu(tk.x / 1e7, tk.y / 1e7, 0.0, plan.launch_lat_deg, plan.launch_lon_deg, 0.0)
         assert abs(e) < 0.5 and n > 50.0
@@ -92,3 +94,67 @@ def test_lined_up_plan_launched_otherwise_is_late():
     lined = _first_entry_error_s(plan, ap, f, missions[ap.name], seqs[ap.name], f.takeoff_heading_deg)
     north = _first_entry_error_s(plan, ap, f, missions[ap.name], seqs[ap.name], 0.0)
     assert north - lined > 5.0, (lined, north)
+
+
+def test_ardupilot_fleet_shares_its_departure_leg():
+    # launched on one heading, every ArduPlane flies the same path to a departure waypoint W on
+    # it (take-off drift, climb and near-ground wind common to the fleet) and turns there
+    plan, fleet, missions, seqs = _built_on_heading("default", 0.0)
+    opts = fleet.options
+    d_run = opts.takeoff_ground_run_m + (opts.takeoff_alt_m - 5.0) / opts.takeoff_climb_gradient
+    for ap, f in zip(plan.aircraft, fleet.flights):
+        assert f.departure is not None
+        assert f.departure[0] == pytest.approx(f.launch[0], abs=1e-6)           # due north
+        assert f.departure[1] - f.launch[1] == pytest.approx(d_run + B.ARDUPILOT_DEPARTURE_M, abs=1e-6)
+        assert f.t_takeoff_done_s < f.t_departure_s < f.t_arrive_s
+        items, where = missions[ap.name], seqs[ap.name]
+        w = items[where["departure"]]
+        assert where["takeoff"] < where["departure"] < where["staging_arrive"]
+        assert w.command == 16 and w.param2 == 1.0 and w.z == f.transit_alt_m   # 1 m acceptance
+        e, n, _ = geodetic2enu(w.x / 1e7, w.y / 1e7, 0.0, plan.launch_lat_deg, plan.launch_lon_deg, 0.0)
+        assert abs(e) < 0.5 and n == pytest.approx(d_run + B.ARDUPILOT_DEPARTURE_M, abs=0.5)
+        # the turn is made at W: the line to A starts there
+        crs = math.degrees(math.atan2(f.arrive[0] - f.departure[0], f.arrive[1] - f.departure[1]))
+        assert ((crs + 180) % 360 - 180) == pytest.approx(-f.launch_turn_deg, abs=1e-6)
+    # PX4 turns where its take-off item ends, as before
+    plan, fleet, missions, seqs = _built_on_heading("px4", 0.0)
+    assert all(f.departure is None for f in fleet.flights)
+    assert all("departure" not in w for w in seqs.values())
+
+
+def _lab_cell_entries(cell_name: str, **overrides):
+    """(relative first-entry errors s, handoff slack s) of a lab matrix cell's missions flown
+    by the fake ArduPlane set up like ArduPilot SITL (lab.arduplane.SITL_LIKE_PARAMS)."""
+    import tomllib
+
+    from convoy_mav.lab.arduplane import SITL_LIKE_PARAMS
+    from convoy_mav.lab.scenarios import MATRIX, cell_toml
+    from convoy_mav.plan import make_plan
+    from convoy_mav.scenario import parse_scenario
+
+    cell = next(c for c in MATRIX if c.name == cell_name)
+    plan = make_plan(parse_scenario(tomllib.loads(cell_toml(cell))))
+    opts = replace(B.options_from_plan(plan), **overrides)
+    fleet, missions, seqs = B.build_missions(plan, fleet=B.build_fleet(plan, opts))
+    errs = []
+    for ap, f in zip(plan.aircraft, fleet.flights):
+        planned = f.entry_times_s[0]
+        entries = fly_mission(plan, ap, f, missions[ap.name], seqs[ap.name], start_heading_deg=0.0,
+                              max_bank_deg=plan.scenario.aircraft.max_bank_deg, t_end_s=planned + 15.0,
+                              params=SITL_LIKE_PARAMS)
+        assert entries, ap.name
+        errs.append(min(entries, key=lambda t: abs(t - planned)) - planned)
+    errs = np.array(errs)
+    return errs - errs.mean(), plan.handoff_slack_s
+
+
+def test_shared_departure_cuts_the_entry_errors_of_a_two_percent_cell_in_wind():
+    # the lab's thinnest windy cell (sea level, 2 % slack: 0.23 s per handoff, 6 m/s wind), flown
+    # by the fake ArduPlane set up like the SITL (its altitude slope, near-ground wind, roll):
+    # turning where the take-off completes, the entries relative to the fleet spread over ~2.3 s
+    # (ArduPilot SITL: 2.3 s); departing together, over ~0.4 s (SITL: 0.5-0.7 s)
+    rel, slack = _lab_cell_entries("field0-slack2-wind6")
+    rel_old, _ = _lab_cell_entries("field0-slack2-wind6", departure_m=0.0)
+    assert np.abs(rel_old).max() > 3.0 * slack, rel_old
+    assert np.abs(rel).max() < 0.3 * np.abs(rel_old).max(), (rel, rel_old)
+    assert np.abs(rel).max() < 1.5 * slack, (rel, slack)

@@ -39,7 +39,8 @@ def test_capacity():
     plan, fleet, _m, _ = built("default")
     with pytest.raises(MissionError) as e:
         build_missions(plan, fleet=replace(fleet, options=replace(fleet.options, max_items=5)))
-    assert _one_line(e).startswith("uav1: 7 mission items exceed the capacity max_items=5")
+    # home, take-off, speed, departure, staging arrival, staging, join, circle
+    assert _one_line(e).startswith("uav1: 8 mission items exceed the capacity max_items=5")
 
 
 def test_altitude_limits():

@@ -77,8 +77,9 @@ def test_join_is_tangential_and_on_the_slot(name):
         assert abs(ce[0] * leg[0] + ce[1] * leg[1]) <= 1e-6 * f.leg_m * f.staging_radius_m
         ca = (f.arrive[0] - f.staging_center[0], f.arrive[1] - f.staging_center[1])
         # the arrival line starts at launch, or, launched on a common heading, where the
-        # climb-out on that heading ends (the NAV_TAKEOFF point)
-        start = f.launch if f.launch_heading_deg is None else f.takeoff_point
+        # climb-out on that heading ends (the NAV_TAKEOFF point; ArduPlane: the departure point)
+        start = f.launch if f.launch_heading_deg is None else \
+            (f.departure if f.departure is not None else f.takeoff_point)
         la = (f.arrive[0] - start[0], f.arrive[1] - start[1])
         assert abs(ca[0] * la[0] + ca[1] * la[1]) <= 1e-6 * math.hypot(*la) * f.staging_radius_m
         assert (ca[0] * la[1] - ca[1] * la[0] > 0) == (f.direction > 0)
@@ -151,7 +152,7 @@ def test_transit_layers_keep_min_separation():
         flat = list(layered.flights)
         flat[i] = B._flight(p2, ap, opts, layered.t_join_s, ap.altitude_m)   # same flight, no layer
         sep = tl.min_separation(flat, (0.0, 0.0), t_end_s=layered.t_join_s + 5,
-                                launch_clear_m=2 * (100.0 + plan.turn_radius_m), before_join_only=True)
+                                launch_clear_m=B.launch_clear_m(p2, opts), before_join_only=True)
         assert sep.min_m < 100.0 and p2.aircraft[i].name in sep.pair
 
 
