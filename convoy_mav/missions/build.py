@@ -168,23 +168,26 @@ LAUNCH_TURN_MAX_DEG = 60.0
 
 
 # What the shared departure cannot make common to the fleet, as measured on ArduPilot SITL (lab
-# matrix, sea level, 2 % cells): the loiters' lap came out 0.6-0.8 % longer than timed (flown
-# radius 0.7-0.9 m wider than the model's, true airspeed 0.3 % lower), which moves an aircraft
-# that joins its circle earlier than the fleet's join time by that fraction of the difference
-# (joining together, a lap error is common); and the turn at the departure waypoint, flown up
-# to ~0.1 s off the L1 model in still air (5-50 deg turns) but ~0.3 s for a 23 deg turn in
-# 6 m/s wind. A join is chosen to minimise the sum of the two.
+# matrix, 2 % cells): the loiters' lap came out 0.6-0.8 % longer than timed at sea level (flown
+# radius 0.7-0.9 m wider than the model's, true airspeed 0.3 % lower) and 1.2 % shorter at a
+# 2,500 m field (2.4 m narrower), which moves each aircraft by that fraction of the time it
+# spends on circles before the fleet's join time (its staging arc and laps, and any time on its
+# protection circle before the others join: joining together, a lap error is common); and the
+# turn at the departure waypoint, flown up to ~0.1 s off the L1 model in still air (5-65 deg
+# turns) and more in wind. A join is chosen to minimise the sum of the two.
 LAP_ERROR_FRAC = 0.008
 DEPARTURE_TURN_MAX_DEG = 90.0           # beyond it L1 loses more than 2 s to the turn
 TURN_ERROR_S_PER_DEG = 0.002            # still air
-TURN_ERROR_S_PER_DEG_PER_WIND = 0.0017  # more per m/s of wind
+TURN_ERROR_S_PER_DEG_PER_WIND = 0.0017  # more per m/s of wind (the fake ArduPlane: 0.3 s at 84 deg)
 
 
 def _join_cost_s(f: tl.Flight, t_join: float, opts: tl.Options) -> float:
-    """Expected entry error (seconds) this flight adds of its own: join earlier than the
-    fleet's t_join, and the turn at the departure waypoint."""
+    """Expected entry error (seconds) this flight adds of its own: its time on circles before
+    the fleet's t_join (staging arc and laps, protection circle when it joins earlier) times a
+    lap error, and the turn at the departure waypoint."""
     w = math.hypot(opts.wind_e_mps, opts.wind_n_mps)
-    return LAP_ERROR_FRAC * max(0.0, t_join - f.t_join_s) \
+    circling_s = (f.t_exit_s - f.t_arrive_s) + max(0.0, t_join - f.t_join_s)
+    return LAP_ERROR_FRAC * circling_s \
         + (TURN_ERROR_S_PER_DEG + TURN_ERROR_S_PER_DEG_PER_WIND * w) * abs(f.launch_turn_deg)
 
 
@@ -202,8 +205,8 @@ def _flight(plan, ap, opts: tl.Options, t_join: float, transit_alt: float) -> tl
     for j in range(JOIN_TRIES):
         if LAP_ERROR_FRAC * j * plan.lap_s / JOIN_TRIES >= best_cost:
             break           # tried in order of join time: no later one can cost less
-        if best is None and len(tried) >= JOIN_TRIES // 3:
-            break           # a third of a lap of joins and none within the limits: no more searching
+        if best is None and len(tried) >= (2 * JOIN_TRIES) // 3:
+            break           # two thirds of a lap of joins and none within the limits: enough
         try:
             f = _flight_at(plan, ap, opts, t_join - j * plan.lap_s / JOIN_TRIES, transit_alt,
                            entries_after_s=t_join)

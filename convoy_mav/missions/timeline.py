@@ -135,7 +135,8 @@ class Options:
     takeoff_ground_run_s: float = 3.4
     takeoff_climb_gradient: float = 0.4  # climb-out height gained per metre flown above 5 m (22 deg)
     launch_turn_roll_deg: float = 45.0   # roll limit in the turn after take-off (ArduPlane
-                                         # ROLL_LIMIT_DEG default 45; build: PX4 FW_R_LIM 50)
+                                         # ROLL_LIMIT_DEG default 45; build: [autopilot]
+                                         # roll_limit_deg, PX4 FW_R_LIM 50)
     turn_efficiency: float = 0.75        # V^2/r over g tan(roll) in a turn (ArduPlane SITL logs)
     # Time the staging circle at the radius ArduPlane's L1 settles at (settled_loiter_radius_m)
     # instead of commanded * radius_scale. Off by default: flown by the simulated ArduPlane it
@@ -148,7 +149,7 @@ class Options:
     launch_alt_amsl_m: float = 0.0       # home's altitude above sea level (loiter altitudes)
     l1_period_s: float = 15.0            # NAVL1_PERIOD of ArduPilot SITL's plane.parm (firmware 17)
     l1_damping: float = 0.75             # NAVL1_DAMPING default
-    roll_tau_s: float = 0.5              # RLL2SRV_TCONST default
+    roll_tau_s: float = 0.5              # RLL2SRV_TCONST default (build: [autopilot] roll_time_constant_s)
 
 
 @dataclass(frozen=True)
@@ -196,7 +197,7 @@ class Flight:
     circle_cmd_radius_m: float = 0.0
     events: tuple[Event, ...] = field(default=())
     launch_heading_deg: float | None = None   # Options.launch_heading_deg (None: lined up on A)
-    launch_turn_deg: float = 0.0    # course change after take-off onto the line to A (+ left)
+    launch_turn_deg: float = 0.0    # course change after take-off (or at W) onto the line to A (+ left)
     departure: tuple[float, float] | None = None   # W (Options.departure_m), None without one
     t_departure_s: float = 0.0      # when the aircraft passes W
 
@@ -376,18 +377,31 @@ CAPTURE_COURSE_STEP_DEG = 5.0   # line-course grid in wind (calm air: the course
 
 def capture_interp(delta_rad: float, course_rad: float, V: float, wind: tuple[float, float],
                    opts: Options) -> tuple[float, float]:
-    """line_capture on a 0.5 deg grid of heading errors, linearly interpolated (continuous in
-    the layout search), the course rounded to 5 deg in wind."""
+    """line_capture on a 0.5 deg grid of heading errors and, in wind, a 5 deg grid of line
+    courses, bilinearly interpolated (continuous in the layout search). The course is
+    interpolated, not rounded: in 6 m/s wind the capture's time loss changes by up to 0.07 s per
+    degree of course, and rounding it left the lab's ArduPlane SITL entries up to 0.2 s off."""
     calm = wind[0] == 0.0 and wind[1] == 0.0
-    c = 0 if calm else int(round(math.degrees(course_rad) / CAPTURE_COURSE_STEP_DEG) * CAPTURE_COURSE_STEP_DEG * 100)
     x = math.degrees(delta_rad) / CAPTURE_STEP_DEG
     i0 = math.floor(x)
     w = x - i0
     args = (round(V, 3), round(wind[0], 3), round(wind[1], 3), opts.l1_period_s, opts.l1_damping,
             opts.launch_turn_roll_deg, opts.turn_efficiency, opts.roll_tau_s)
-    t0, x0 = line_capture(int(round(i0 * CAPTURE_STEP_DEG * 100)), c, *args)
-    t1, x1 = line_capture(int(round((i0 + 1) * CAPTURE_STEP_DEG * 100)), c, *args)
-    return t0 + w * (t1 - t0), x0 + w * (x1 - x0)
+    if calm:
+        courses = ((0, 1.0),)
+    else:
+        y = math.degrees(course_rad) / CAPTURE_COURSE_STEP_DEG
+        j0 = math.floor(y)
+        v = y - j0
+        courses = ((int(round(j0 * CAPTURE_COURSE_STEP_DEG * 100)), 1.0 - v),
+                   (int(round((j0 + 1) * CAPTURE_COURSE_STEP_DEG * 100)), v))
+    t = d = 0.0
+    for c, wc in courses:
+        t0, x0 = line_capture(int(round(i0 * CAPTURE_STEP_DEG * 100)), c, *args)
+        t1, x1 = line_capture(int(round((i0 + 1) * CAPTURE_STEP_DEG * 100)), c, *args)
+        t += wc * (t0 + w * (t1 - t0))
+        d += wc * (x0 + w * (x1 - x0))
+    return t, d
 
 
 def _climbout(launch: tuple[float, float], heading_deg: float, opts: Options, V: float,

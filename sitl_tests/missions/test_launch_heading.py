@@ -158,3 +158,17 @@ def test_shared_departure_cuts_the_entry_errors_of_a_two_percent_cell_in_wind():
     assert np.abs(rel_old).max() > 3.0 * slack, rel_old
     assert np.abs(rel).max() < 0.3 * np.abs(rel_old).max(), (rel, rel_old)
     assert np.abs(rel).max() < 1.5 * slack, (rel, slack)
+
+
+def test_capture_in_wind_is_interpolated_in_course_not_rounded():
+    # in 6 m/s wind the capture's time loss changes by up to ~0.07 s per degree of line course:
+    # a course 2.5 deg off the 5 deg grid, rounded, was 0.17 s off (ArduPilot SITL showed it)
+    o = replace(tl.Options(), launch_turn_roll_deg=65.0, roll_tau_s=0.25)
+    v, wind = 22.2, (6.0, 0.0)
+    for course_deg, delta_deg in ((67.1, -22.9), (77.9, -12.1), (27.8, 62.2)):
+        c = math.radians(course_deg)
+        gs = v + wind[0] * math.cos(c)             # nearly: the loss compares like with like
+        exact = tl.line_capture(int(round(delta_deg * 100)), int(round(course_deg * 100)), v, *wind,
+                                o.l1_period_s, o.l1_damping, o.launch_turn_roll_deg, o.turn_efficiency, o.roll_tau_s)
+        t, x = tl.capture_interp(math.radians(delta_deg), c, v, wind, o)
+        assert (t - x / gs) == pytest.approx(exact[0] - exact[1] / gs, abs=0.03), course_deg
