@@ -100,7 +100,8 @@ def test_loiter_radius_and_staging_exit_at_two_field_elevations(tmp_path, field_
     # timing is SITL-skewed at altitude by its airspeed artifact; the hold alone is not much),
     # and left where ArduPlane's rule says, the ground course on the next waypoint (10 deg)
     ev = read_events(tmp_path / "out" / "telemetry.tlog")[1]
-    t_arrive, t_exit = ev.seq_start_s(4), ev.seq_start_s(5)
+    seq = {it["role"]: it["seq"] for it in ac["timeline"]["items"]}
+    t_arrive, t_exit = ev.seq_start_s(seq["staging"]), ev.seq_start_s(seq["join"])
     tl = {e["name"]: e for e in ac["timeline"]["events"]}
     planned_hold = tl["staging_exit"]["t_s"] - tl["staging_arrive"]["t_s"]
     assert abs((t_exit - t_arrive) - planned_hold) <= 3.0, (t_exit - t_arrive, planned_hold)
@@ -189,7 +190,7 @@ def test_in_flight_correction_pulls_a_loiter_commanded_20_percent_wrong_back_to_
     corr = rep["aircraft"][0]["in_flight"]["corrections"]
     print(f"\nSITL: commanded {abs(wrong):g} m for {ac['radius_m']:.1f} m planned; lap 1 flown {first:.1f} m, "
           f"lap 3 {third:.1f} m; corrections {[(c['t_s'], c['old_radius_m'], c['new_radius_m']) for c in corr]}")
-    assert first - ac["radius_m"] > 20.0
+    assert first - ac["radius_m"] > 0.12 * ac["radius_m"]     # flown wide: ~16 % (L1's offset does not scale)
     assert corr and corr[0]["old_radius_m"] == abs(wrong) and all(c["ok"] for c in corr)
     assert abs(third - ac["radius_m"]) <= Tolerance().radius_m, (first, third, corr)
     # the dry run flies its copy of the plan dir; upload backed the mission up before each rewrite
