@@ -207,12 +207,8 @@ def _flight(plan, ap, opts: tl.Options, t_join: float, transit_alt: float) -> tl
             break           # tried in order of join time: no later one can cost less
         if best is None and len(tried) >= (2 * JOIN_TRIES) // 3:
             break           # two thirds of a lap of joins and none within the limits: enough
-        try:
-            f = _flight_at(plan, ap, opts, t_join - j * plan.lap_s / JOIN_TRIES, transit_alt,
-                           entries_after_s=t_join)
-        except MissionError as exc:
-            if "cannot reach" not in str(exc):
-                raise
+        f, exc = _join_candidate(plan, ap, opts, t_join, j, transit_alt)
+        if f is None:
             last = exc
             continue
         tried.append(f)
@@ -229,6 +225,18 @@ def _flight(plan, ap, opts: tl.Options, t_join: float, transit_alt: float) -> tl
     return min(tried, key=lambda f: (f.climb_short_m > 0, round(abs(f.launch_turn_deg), 1)))
 
 
+def _join_candidate(plan, ap, opts: tl.Options, t_join: float, j: int, transit_alt: float):
+    """(the flight joining j / JOIN_TRIES laps before t_join, None), or (None, the MissionError)
+    when it cannot reach that join; any other MissionError is raised."""
+    try:
+        return _flight_at(plan, ap, opts, t_join - j * plan.lap_s / JOIN_TRIES, transit_alt,
+                          entries_after_s=t_join), None
+    except MissionError as exc:
+        if "cannot reach" not in str(exc):
+            raise
+        return None, exc
+
+
 def _flight_choices(plan, ap, opts: tl.Options, t_join: float, transit_alt: float):
     """The flights of _flight in order of preference: every join within the turn limit (first
     the earliest tried), then the others by smallest turn. Raises the last MissionError when
@@ -237,12 +245,8 @@ def _flight_choices(plan, ap, opts: tl.Options, t_join: float, transit_alt: floa
     found: list[tl.Flight] = []
     good = 0
     for j in range(JOIN_TRIES):
-        try:
-            f = _flight_at(plan, ap, opts, t_join - j * plan.lap_s / JOIN_TRIES, transit_alt,
-                           entries_after_s=t_join)
-        except MissionError as exc:
-            if "cannot reach" not in str(exc):
-                raise
+        f, exc = _join_candidate(plan, ap, opts, t_join, j, transit_alt)
+        if f is None:
             last = exc
             continue
         if f.launch_heading_deg is None or (f.climb_short_m == 0.0
