@@ -148,7 +148,7 @@ def map_features(plan, fleet: Fleet) -> list[Feature]:
         jlat, jlon = _ll(plan, *f.join)
         feats.append(Feature("Point", ((jlon, jlat),), {"name": f"{ap.name} join", "role": "join",
                                                         "aircraft": ap.name, "t_s": round(f.t_join_s, 2)}))
-        legs = [f.launch, *((f.departure,) if f.departure is not None else ()), f.arrive]
+        legs = f.transit_points
         feats.append(Feature("LineString", tuple((lo, la) for la, lo in (_ll(plan, *p) for p in legs)),
                              {"name": f"{ap.name} transit", "role": "transit", "aircraft": ap.name}))
         feats.append(Feature("LineString", tuple((lo, la) for la, lo in (_ll(plan, *p) for p in (f.exit, f.join))),
@@ -173,7 +173,7 @@ def render_png(plan, fleet: Fleet) -> bytes:
         c = colors[ap.index % len(colors)]
         ax.add_patch(Circle((ap.center_e_m, ap.center_n_m), f.circle_radius_m, fill=False, color=c, lw=1.5))
         ax.add_patch(Circle(f.staging_center, f.staging_radius_m, fill=False, color=c, lw=0.8, ls="--"))
-        path = [f.launch, *((f.departure,) if f.departure is not None else ()), f.arrive]
+        path = f.transit_points
         ax.plot([p[0] for p in path], [p[1] for p in path], color=c, lw=0.6, alpha=0.7)
         ax.plot([f.exit[0], f.join[0]], [f.exit[1], f.join[1]], color=c, lw=0.9)
         ax.plot([ap.entry_e_m], [ap.entry_n_m], "o", color=c, ms=5)

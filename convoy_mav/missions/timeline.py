@@ -202,6 +202,11 @@ class Flight:
     t_departure_s: float = 0.0      # when the aircraft passes W
 
     @property
+    def transit_points(self) -> tuple[tuple[float, float], ...]:
+        """The transit's corners, launch -> (W) -> staging arrival A (ENU metres)."""
+        return (self.launch, *((self.departure,) if self.departure is not None else ()), self.arrive)
+
+    @property
     def takeoff_heading_deg(self) -> float:
         """Compass heading of the planned takeoff run. ArduPlane climbs out on the heading it is
         launched on, so line the aircraft up with this; PX4 takes off toward the NAV_TAKEOFF
