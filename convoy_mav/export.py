@@ -98,6 +98,8 @@ def plan_document(plan, fleet: Fleet, missions: dict[str, list[MissionItem]], se
     doc["schedule"] = sched
     for ac, ap, f in zip(doc["aircraft"], plan.aircraft, fleet.flights):
         sc_lat, sc_lon = _ll(plan, *f.staging_center)
+        sk_lat, sk_lon = _ll(plan, *f.staging_command_center)
+        ck_lat, ck_lon = _ll(plan, *f.circle_command_center)
         ac["sysid"] = ap.sysid
         ac["autopilot"] = ap.autopilot
         ac["files"] = files[ap.name]
@@ -107,8 +109,12 @@ def plan_document(plan, fleet: Fleet, missions: dict[str, list[MissionItem]], se
         ac["transit_layer"] = fleet.transit_layers[ap.index] if ap.index < len(fleet.transit_layers) else 0
         ac["commanded_radius_m"] = f.circle_cmd_radius_m
         ac["flown_radius_m"] = round(f.circle_radius_m, 2)
+        # the loiter item's centre: the planned one moved back by the autopilot's offset in wind
+        ac["commanded_center_lat_deg"], ac["commanded_center_lon_deg"] = ck_lat, ck_lon
+        ac["commanded_center_offset_m"] = round(math.dist(f.circle_command_center, f.circle_center), 2)
         ac["true_airspeed_mps"] = round(f.airspeed_mps, 3)
         ac["staging"] = {"center_lat_deg": sc_lat, "center_lon_deg": sc_lon, "radius_m": f.staging_cmd_radius_m,
+                         "commanded_center_lat_deg": sk_lat, "commanded_center_lon_deg": sk_lon,
                          "flown_radius_m": round(f.staging_radius_m, 2),
                          "turns": f.hold_turns, "loiter_time_s": f.hold_time_s, "lap_s": round(f.staging_lap_s, 3),
                          "leg_m": round(f.leg_m, 2), "exit_error_bound_s": round(f.exit_error_bound_s, 3)}

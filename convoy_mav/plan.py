@@ -182,7 +182,9 @@ def loiter_model_for(sc: Scenario, alt_amsl_m: float) -> LoiterModel:
     au, ac = sc.autopilot, sc.aircraft
     return loiter_model(ac.autopilot, alt_amsl_m=alt_amsl_m, airspeed_eas_mps=ac.airspeed_mps,
                         lim_bank_deg=au.navl1_lim_bank_deg, l1_period_s=au.navl1_period_s,
-                        sitl_pitot=au.sitl_pitot, compensate=au.compensate_radius)
+                        sitl_pitot=au.sitl_pitot, compensate=au.compensate_radius,
+                        wind_mps=sc.wind.speed_mps, roll_limit_deg=au.roll_limit_deg,
+                        roll_tau_s=au.roll_time_constant_s)
 
 
 def resolve_radii(sc: Scenario) -> tuple[float, float, float | None]:

@@ -29,8 +29,9 @@ SPEED_STEPS_MPS = (18.0, 26.0, 22.0)     # DO_CHANGE_SPEED airspeeds, one every 
 SPEED_STEP_S = 60.0                      # vehicle seconds
 
 
-def trim_tlog(src: Path, dst: Path, types=KEEP_TYPES) -> int:
-    """Copy the records of `types` from one .tlog to another (pymavlink reads, TlogWriter writes)."""
+def trim_tlog(src: Path, dst: Path, types=KEEP_TYPES, sysids: tuple[int, ...] | None = None) -> int:
+    """Copy the records of `types` (from `sysids` only, if given) from one .tlog to another
+    (pymavlink reads, TlogWriter writes)."""
     from pymavlink import mavutil
 
     from convoy_mav.formats.tlog import TlogWriter
@@ -43,6 +44,8 @@ def trim_tlog(src: Path, dst: Path, types=KEEP_TYPES) -> int:
                 m = mlog.recv_match(type=list(types))
                 if m is None:
                     break
+                if sysids is not None and m.get_srcSystem() not in sysids:
+                    continue
                 w.write(m.get_msgbuf(), int(round(m._timestamp * 1e6)))
                 n += 1
     finally:

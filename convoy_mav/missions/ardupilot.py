@@ -103,7 +103,7 @@ def build(plan, ap, f, opts, *, timing: str = "mission") -> tuple[list[MissionIt
                                  x=x, y=y, z=C.q(f.transit_alt_m))
     x, y = C.enu_to_e7(plan, *f.arrive)
     where["staging_arrive"] = add(command=C.NAV_WAYPOINT, frame=rel, x=x, y=y, z=C.q(f.transit_alt_m))
-    x, y = C.enu_to_e7(plan, *f.staging_center)
+    x, y = C.enu_to_e7(plan, *f.staging_command_center)
     if timing == "mission":
         where["staging"] = add(command=C.NAV_LOITER_TURNS, frame=rel, param1=float(f.hold_turns),
                                param2=1.0, param3=sign * f.staging_cmd_radius_m, param4=1.0,
@@ -113,7 +113,7 @@ def build(plan, ap, f, opts, *, timing: str = "mission") -> tuple[list[MissionIt
                                x=x, y=y, z=C.q(f.transit_alt_m))
     x, y = C.enu_to_e7(plan, *f.join)
     where["join"] = add(command=C.NAV_WAYPOINT, frame=rel, x=x, y=y, z=C.q(f.circle_alt_m))
-    x, y = C.enu_to_e7(plan, *f.circle_center)
+    x, y = C.enu_to_e7(plan, *f.circle_command_center)
     where["circle"] = add(command=C.NAV_LOITER_UNLIM, frame=rel, param3=sign * f.circle_cmd_radius_m,
                           x=x, y=y, z=C.q(f.circle_alt_m))
     return items, where

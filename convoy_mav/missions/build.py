@@ -96,7 +96,9 @@ def _loiter_model(plan, k_tas: float, k_isa: float) -> LoiterModel:
     return loiter_model(plan.aircraft[0].autopilot, alt_amsl_m=0.0, airspeed_eas_mps=v,
                         lim_bank_deg=getattr(plan, "navl1_lim_bank_deg", au.navl1_lim_bank_deg),
                         l1_period_s=getattr(plan, "navl1_period_s", au.navl1_period_s),
-                        compensate=getattr(plan, "radius_compensated", au.compensate_radius)
+                        compensate=getattr(plan, "radius_compensated", au.compensate_radius),
+                        wind_mps=float(_get(sc, "wind.speed_mps", 0.0)),
+                        roll_limit_deg=float(au.roll_limit_deg), roll_tau_s=float(au.roll_time_constant_s)
                         ).at(eas2tas=k_isa, tas_mps=v * k_tas)
 
 

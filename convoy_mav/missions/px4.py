@@ -107,7 +107,7 @@ def build(plan, ap, f, opts, *, timing: str = "mission") -> tuple[list[MissionIt
     x, y = C.enu_to_e7(plan, *f.arrive)
     where["staging_arrive"] = add(command=C.NAV_WAYPOINT, frame=rel, param4=NAN, x=x, y=y,
                                   z=C.q(f.transit_alt_m))
-    x, y = C.enu_to_e7(plan, *f.staging_center)
+    x, y = C.enu_to_e7(plan, *f.staging_command_center)
     if timing == "mission":
         where["staging"] = add(command=C.NAV_LOITER_TIME, frame=rel, param1=C.q(f.hold_time_s, 0.1),
                                param2=1.0, param3=sign * f.staging_cmd_radius_m, param4=1.0,
@@ -117,7 +117,7 @@ def build(plan, ap, f, opts, *, timing: str = "mission") -> tuple[list[MissionIt
                                param4=NAN, x=x, y=y, z=C.q(f.transit_alt_m))
     x, y = C.enu_to_e7(plan, *f.join)
     where["join"] = add(command=C.NAV_WAYPOINT, frame=rel, param4=NAN, x=x, y=y, z=C.q(f.circle_alt_m))
-    x, y = C.enu_to_e7(plan, *f.circle_center)
+    x, y = C.enu_to_e7(plan, *f.circle_command_center)
     where["circle"] = add(command=C.NAV_LOITER_UNLIM, frame=rel, param3=sign * f.circle_cmd_radius_m,
                           param4=NAN, x=x, y=y, z=C.q(f.circle_alt_m))
     # the landing PX4's feasibility check demands; never reached (the loiter above is unlimited)

@@ -200,6 +200,18 @@ class Flight:
     launch_turn_deg: float = 0.0    # course change after take-off (or at W) onto the line to A (+ left)
     departure: tuple[float, float] | None = None   # W (Options.departure_m), None without one
     t_departure_s: float = 0.0      # when the aircraft passes W
+    # the centres to command (None: the flown ones above): in wind ArduPlane's circle lies a few
+    # metres off its commanded centre (LoiterModel.center_offset_m), so the command is moved back
+    staging_cmd_center: tuple[float, float] | None = None
+    circle_cmd_center: tuple[float, float] | None = None
+
+    @property
+    def staging_command_center(self) -> tuple[float, float]:
+        return self.staging_cmd_center if self.staging_cmd_center is not None else self.staging_center
+
+    @property
+    def circle_command_center(self) -> tuple[float, float]:
+        return self.circle_cmd_center if self.circle_cmd_center is not None else self.circle_center
 
     @property
     def transit_points(self) -> tuple[tuple[float, float], ...]:
@@ -470,6 +482,20 @@ def _climbout(launch: tuple[float, float], heading_deg: float, opts: Options, V:
     return dict(TK=TK, t_to=t_to, A=A, t_arr=t_arr, d_line=d_line, turn_rad=delta, W=W, t_w=t_w)
 
 
+def command_center(center: tuple[float, float], model: LoiterModel, commanded_m: float, direction: int,
+                   wind: tuple[float, float]) -> tuple[float, float]:
+    """The centre to command for a loiter that is to be flown about `center` (ENU metres):
+    moved back by where the autopilot's circle lies off its commanded centre in this wind
+    (LoiterModel.center_offset_m; direction +1 CCW). Unchanged in still air, for PX4, or with
+    compensation off."""
+    w = math.hypot(*wind)
+    if not model.compensate or w <= 0.0:
+        return center
+    along, across = model.center_offset_m(commanded_m, clockwise=direction < 0)
+    ux, uy = wind[0] / w, wind[1] / w
+    return (center[0] - along * ux + across * uy, center[1] - along * uy - across * ux)
+
+
 def loiter_at(opts: Options, autopilot: str, alt_rel_m: float) -> LoiterModel:
     """opts.loiter at a loiter altitude (metres above home): the autopilot's EAS2TAS there."""
     m = opts.loiter
@@ -628,6 +654,11 @@ def plan_flight(*, index: int, name: str, launch: tuple[float, float], circle_ce
                            f"staging exit (earliest arrival {earliest:.1f} s); plan a later join")
     k, leg = best
     g = layout(leg)
+    staging_cmd_c = circle_cmd_c = None
+    if opts.loiter is not None:
+        staging_cmd_c = command_center(g["C"], ms, R_s_cmd, direction, wind)
+        circle_cmd_c = command_center(tuple(circle_center), loiter_at(opts, opts.loiter.autopilot, circle_alt_m),
+                                      circle_cmd, direction, wind)
     t_exit = g["t_arr"] + g["t_arc"] + k * lap_s
     t_join = t_exit + g["t_leg"]
     hold_time = max(0.0, round(t_exit - g["t_arr"] - 0.5 * lap_s, 1))
@@ -660,7 +691,8 @@ def plan_flight(*, index: int, name: str, launch: tuple[float, float], circle_ce
                   climb_short_m=g["short"], staging_cmd_radius_m=R_s_cmd, circle_cmd_radius_m=circle_cmd,
                   events=tuple(ev), launch_heading_deg=opts.launch_heading_deg if opts.takeoff else None,
                   launch_turn_deg=-math.degrees(g.get("turn_rad", 0.0)),
-                  departure=g.get("W"), t_departure_s=g.get("t_w", 0.0) if g.get("W") is not None else 0.0)
+                  departure=g.get("W"), t_departure_s=g.get("t_w", 0.0) if g.get("W") is not None else 0.0,
+                  staging_cmd_center=staging_cmd_c, circle_cmd_center=circle_cmd_c)
 
 
 _POS_CACHE: dict = {}

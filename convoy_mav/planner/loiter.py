@@ -28,11 +28,15 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
+from convoy_mav.planner.l1 import settled_circle
 from convoy_mav.planner.physics import G_MPS2
 
 # ArduPlane firmware defaults (AP_L1_Control var_info)
 NAVL1_PERIOD_DEFAULT_S = 17.0
 NAVL1_LIM_BANK_DEFAULT_DEG = 0.0
+NAVL1_DAMPING_DEFAULT = 0.75
+ROLL_LIMIT_DEG_DEFAULT = 45.0          # ROLL_LIMIT_DEG
+ROLL_TAU_S_DEFAULT = 0.5               # RLL2SRV_TCONST
 # Fraction of the demanded lateral acceleration the airframe turns with (fitted, see above).
 L1_TURN_EFFICIENCY = 0.75
 
@@ -68,7 +72,10 @@ class LoiterModel:
     autopilot: "ardupilot" | "px4". eas2tas: the autopilot's EAS2TAS at the loiter altitude.
     tas_mps: the true airspeed flown there. target_eas_mps: the airspeed target (NAVL1_LIM_BANK).
     compensate: False plans the old way (command the planned radius; its flown circle is then
-    only predicted, not corrected).
+    only predicted, not corrected). wind_mps: the steady wind the loiter is flown in; with it,
+    ArduPlane's circle is a little wider and its centre lies off the commanded one
+    (`center_offset_m`, planner.l1.settled_circle), from the roll lag (roll_tau_s) and the
+    changing groundspeed round the lap.
     """
 
     autopilot: str = "ardupilot"
@@ -79,6 +86,10 @@ class LoiterModel:
     l1_period_s: float = NAVL1_PERIOD_DEFAULT_S
     turn_efficiency: float = L1_TURN_EFFICIENCY
     compensate: bool = True
+    wind_mps: float = 0.0
+    l1_damping: float = NAVL1_DAMPING_DEFAULT
+    roll_limit_deg: float = ROLL_LIMIT_DEG_DEFAULT
+    roll_tau_s: float = ROLL_TAU_S_DEFAULT
 
     def at(self, *, eas2tas: float, tas_mps: float) -> LoiterModel:
         return replace(self, eas2tas=eas2tas, tas_mps=tas_mps)
@@ -110,9 +121,31 @@ class LoiterModel:
             return aim_m
         return 0.5 * (aim_m + math.sqrt(aim_m * aim_m + 4.0 * self._c()))
 
+    def _in_wind(self, aim_m: float, direction: int, wind_mps: float):
+        return settled_circle(round(aim_m, 2), round(self.tas_mps, 3), round(wind_mps, 2), direction,
+                              period_s=self.l1_period_s, damping=self.l1_damping,
+                              turn_efficiency=self.turn_efficiency, roll_tau_s=self.roll_tau_s,
+                              roll_limit_deg=self.roll_limit_deg)
+
+    def wind_widening_m(self, aim_m: float) -> float:
+        """How much wider than in still air L1 settles in this wind (metres; ArduPlane)."""
+        if self.autopilot != "ardupilot" or self.wind_mps <= 0.0:
+            return 0.0
+        return self._in_wind(aim_m, -1, self.wind_mps).radius_m - self._in_wind(aim_m, -1, 0.0).radius_m
+
     def flown_m(self, commanded_m: float) -> float:
         """The radius flown for a commanded one."""
-        return self.settled_m(self.aim_m(abs(commanded_m)))
+        aim = self.aim_m(abs(commanded_m))
+        return self.settled_m(aim) + self.wind_widening_m(aim)
+
+    def center_offset_m(self, commanded_m: float, clockwise: bool) -> tuple[float, float]:
+        """Where the flown circle's centre lies from the commanded one in this wind: (metres
+        downwind, metres left of downwind).
+        (0, 0) in still air and for PX4 (its loiter tracks the ground circle)."""
+        if self.autopilot != "ardupilot" or self.wind_mps <= 0.0:
+            return 0.0, 0.0
+        c = self._in_wind(self.aim_m(abs(commanded_m)), 1 if clockwise else -1, self.wind_mps)
+        return c.along_m, c.across_m
 
     def min_flown_m(self) -> float:
         """The smallest circle this autopilot flies whatever is commanded (NAVL1_LIM_BANK floor);
@@ -128,6 +161,7 @@ class LoiterModel:
         if not self.compensate or self.autopilot != "ardupilot":
             return store(flown_m)
         aim = flown_m - self._c() / flown_m            # inverse of settled_m
+        aim -= self.wind_widening_m(aim)
         k2 = self.eas2tas ** 2
         rsl = self._sea_level_radius_m()
         # LIM_BANK set: a command >= Rsl is flown max(Rsl k^2, R), one below Rsl falls back to
@@ -142,7 +176,9 @@ class LoiterModel:
 def loiter_model(autopilot: str, *, alt_amsl_m: float, airspeed_eas_mps: float,
                  lim_bank_deg: float = NAVL1_LIM_BANK_DEFAULT_DEG,
                  l1_period_s: float = NAVL1_PERIOD_DEFAULT_S, tas_scale: float = 1.0,
-                 sitl_pitot: bool = False, compensate: bool = True) -> LoiterModel:
+                 sitl_pitot: bool = False, compensate: bool = True, wind_mps: float = 0.0,
+                 roll_limit_deg: float = ROLL_LIMIT_DEG_DEFAULT,
+                 roll_tau_s: float = ROLL_TAU_S_DEFAULT) -> LoiterModel:
     """The loiter model at a loiter altitude (metres above sea level) and commanded airspeed.
 
     True airspeed: EAS * EAS2TAS (ISA) * tas_scale (an airspeed calibration error: the ratio of
@@ -153,4 +189,5 @@ def loiter_model(autopilot: str, *, alt_amsl_m: float, airspeed_eas_mps: float,
     k = eas2tas_isa(alt_amsl_m)
     tas = airspeed_eas_mps * (k * k if sitl_pitot else k) * tas_scale
     return LoiterModel(autopilot=autopilot, eas2tas=k, tas_mps=tas, target_eas_mps=airspeed_eas_mps,
-                       lim_bank_deg=lim_bank_deg, l1_period_s=l1_period_s, compensate=compensate)
+                       lim_bank_deg=lim_bank_deg, l1_period_s=l1_period_s, compensate=compensate,
+                       wind_mps=wind_mps, roll_limit_deg=roll_limit_deg, roll_tau_s=roll_tau_s)

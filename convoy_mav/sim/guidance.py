@@ -14,15 +14,10 @@ from __future__ import annotations
 
 import math
 
+from convoy_mav.planner.l1 import l1_distance_m, l1_loiter  # noqa: F401  (the loiter law lives with the planner)
 from convoy_mav.sim.kinematics import G_MPS2, eas2tas_isa
 
-_INV_PI = 1.0 / math.pi
 _HALF_PI = 0.5 * math.pi
-
-
-def l1_distance_m(period_s: float, damping: float, groundspeed_mps: float) -> float:
-    """L1 = (1/pi) * damping * period * V_g."""
-    return _INV_PI * damping * period_s * groundspeed_mps
 
 
 def l1_waypoint(east_m: float, north_m: float, vel_east_mps: float, vel_north_mps: float,
@@ -71,52 +66,6 @@ def l1_waypoint(east_m: float, north_m: float, vel_east_mps: float, vel_north_mp
     elif nu < -_HALF_PI:
         nu = -_HALF_PI
     return k_l1 * gs * gs / l1 * math.sin(nu)
-
-
-def l1_loiter(east_m: float, north_m: float, vel_east_mps: float, vel_north_mps: float,
-              center_east_m: float, center_north_m: float, radius_m: float, direction: int,
-              period_s: float, damping: float) -> tuple[float, bool]:
-    """Lateral acceleration (m/s^2, + right) to capture and hold a circle (update_loiter).
-
-    ``radius_m`` is the radius the controller aims at (already scaled by ``loiter_radius``);
-    ``direction`` is +1 clockwise, -1 counter-clockwise. Returns (lat_acc, on_circle): on_circle
-    is ArduPlane's reached_loiter_target (the circle law, not the capture law, is in charge).
-    """
-    vx, vy = vel_east_mps, vel_north_mps
-    gs = math.hypot(vx, vy)
-    if gs < 1.0:
-        gs = 1.0
-    omega = 2.0 * math.pi / period_s
-    kx = omega * omega                 # PD gains of the circle law
-    kv = 2.0 * damping * omega
-    k_l1 = 4.0 * damping * damping     # capture law gain
-    l1 = l1_distance_m(period_s, damping, gs)
-    ax, ay = east_m - center_east_m, north_m - center_north_m
-    dist = math.hypot(ax, ay)
-    if dist > 0.1:
-        ux, uy = ax / dist, ay / dist
-    else:
-        ux, uy = vx / gs, vy / gs
-    xtrack_vel_cap = -(ux * vy - uy * vx)      # tangential ground speed, + clockwise
-    ltrack_vel_cap = -(vx * ux + vy * uy)      # radial speed, + inbound
-    nu = math.atan2(xtrack_vel_cap, ltrack_vel_cap)
-    if nu > _HALF_PI:
-        nu = _HALF_PI
-    elif nu < -_HALF_PI:
-        nu = -_HALF_PI
-    acc_cap = k_l1 * gs * gs / l1 * math.sin(nu)
-
-    xtrack_vel_circ = -ltrack_vel_cap          # radial outbound speed
-    xtrack_err_circ = dist - radius_m          # + outside the circle
-    acc_pd = xtrack_err_circ * kx + xtrack_vel_circ * kv
-    vel_tangent = xtrack_vel_cap * direction
-    if ltrack_vel_cap < 0.0 and vel_tangent < 0.0:
-        acc_pd = max(acc_pd, 0.0)              # flying the wrong way: do not turn the wrong way
-    acc_ctr = vel_tangent * vel_tangent / max(0.5 * radius_m, radius_m + xtrack_err_circ)
-    acc_circ = direction * (acc_pd + acc_ctr)
-    if xtrack_err_circ > 0.0 and direction * acc_cap < direction * acc_circ:
-        return acc_cap, False
-    return acc_circ, True
 
 
 def ardupilot_loiter_radius_m(radius_m: float, *, baro_alt_amsl_m: float,

@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from convoy_mav.geo import distance_m
+from convoy_mav.geo import distance_m, geodetic2enu
 from convoy_mav.missions import commands as C
 from convoy_mav.missions import timeline as tl
 
@@ -23,11 +23,24 @@ def test_loiter_centres_and_radius_sign(name):
     plan, fleet, missions, seqs = built(name)
     R, r = plan.turn_radius_m, plan.sensor_radius_m
     want = math.sqrt(R * R - r * r)                  # centre distance, section IV
-    for ap in plan.aircraft:
+    wind = (fleet.options.wind_e_mps, fleet.options.wind_n_mps)
+    for ap, f in zip(plan.aircraft, fleet.flights):
         it = missions[ap.name][seqs[ap.name]["circle"]]
         assert it.command == C.NAV_LOITER_UNLIM
-        d = distance_m(it.x / 1e7, it.y / 1e7, plan.convoy_lat_deg, plan.convoy_lon_deg)
-        assert abs(d - want) <= 0.5, (ap.name, d, want)
+        # the circle flown is the plan's (centre distance of section IV) ...
+        assert abs(math.hypot(*f.circle_center) - want) <= 0.5, (ap.name, f.circle_center, want)
+        # ... and the item commands its centre moved back by the autopilot's offset in this wind
+        e, n, _u = geodetic2enu(it.x / 1e7, it.y / 1e7, plan.convoy_alt_amsl_m,
+                                plan.convoy_lat_deg, plan.convoy_lon_deg, plan.convoy_alt_amsl_m)
+        assert math.dist((e, n), f.circle_command_center) <= 0.05
+        model = tl.loiter_at(fleet.options, ap.autopilot, ap.altitude_m)
+        along, across = model.center_offset_m(abs(it.param3), clockwise=ap.direction == "cw")
+        moved = math.dist((e, n), f.circle_center)
+        assert moved == pytest.approx(math.hypot(along, across), abs=0.05)
+        if ap.autopilot == "ardupilot" and math.hypot(*wind) > 0:
+            assert 1.0 < moved < 6.0, (ap.name, moved)      # ArduPlane in wind: a few metres
+        else:
+            assert moved <= 0.05                            # still air, or PX4: as planned
         assert (it.param3 > 0) == (ap.direction == "cw")          # + clockwise, - counter-clockwise
         # the radius whose FLOWN circle is the plan's (planner.loiter), as the autopilot stores it
         assert abs(it.param3) == ap.commanded_radius_m
