@@ -135,6 +135,8 @@ class Plan:
     navl1_lim_bank_deg: float = 0.0       # the vehicle parameters the model used
     navl1_period_s: float = 15.0
     sitl_pitot: bool = False
+    roll_limit_deg: float = 45.0          # ROLL_LIMIT_DEG, RLL2SRV_TCONST: where a loiter lies in wind
+    roll_time_constant_s: float = 0.5
     loiter_note: str = ""                 # commanded vs expected-flown radius, said in `plan`
 
     @property
@@ -416,6 +418,7 @@ def make_plan(sc: Scenario) -> Plan:
         radius_compensated=au.compensate_radius, radius_target_offset_m=offset, radius_uncertainty_m=u,
         loiter_eas2tas=model0.eas2tas, loiter_tas_mps=model0.tas_mps,
         navl1_lim_bank_deg=au.navl1_lim_bank_deg, navl1_period_s=au.navl1_period_s, sitl_pitot=au.sitl_pitot,
+        roll_limit_deg=au.roll_limit_deg, roll_time_constant_s=au.roll_time_constant_s,
         loiter_note=note)
 
 

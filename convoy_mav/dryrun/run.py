@@ -157,13 +157,14 @@ def _fleet_shape(plan_doc: dict) -> tuple[str, list[int]]:
 
 def scenario_with_vehicle_facts(scenario, facts: dict):
     """The scenario with the loiter-deciding values the vehicles reported (link.vehicle_params):
-    NAVL1_LIM_BANK, NAVL1_PERIOD, SITL pitot, home altitude. The vehicles must agree."""
+    NAVL1_LIM_BANK, NAVL1_PERIOD, ROLL_LIMIT_DEG, RLL2SRV_TCONST, SITL pitot, home altitude. The
+    vehicles must agree."""
     import dataclasses
 
     vals = [f for f in facts.values() if f.autopilot == "ardupilot"]
     if not vals:
         return scenario
-    for key in ("navl1_lim_bank_deg", "navl1_period_s", "sitl_pitot"):
+    for key in ("navl1_lim_bank_deg", "navl1_period_s", "sitl_pitot", "roll_limit_deg", "roll_tau_s"):
         seen = {getattr(f, key) for f in vals}
         if len(seen) > 1:
             raise PlanError(f"vehicles disagree on {key}: {sorted(map(str, seen))}; one plan needs one value "
@@ -171,6 +172,11 @@ def scenario_with_vehicle_facts(scenario, facts: dict):
     f0 = vals[0]
     au = dataclasses.replace(scenario.autopilot, navl1_lim_bank_deg=f0.navl1_lim_bank_deg,
                              navl1_period_s=f0.navl1_period_s, sitl_pitot=f0.sitl_pitot)
+    # firmware without them (None) leaves the scenario's values
+    if f0.roll_limit_deg is not None:
+        au = dataclasses.replace(au, roll_limit_deg=f0.roll_limit_deg)
+    if f0.roll_tau_s is not None:
+        au = dataclasses.replace(au, roll_time_constant_s=f0.roll_tau_s)
     sc = dataclasses.replace(scenario, autopilot=au)
     homes = [f.home_alt_amsl_m for f in vals if f.home_alt_amsl_m is not None]
     if homes and abs(sum(homes) / len(homes) - scenario.launch.alt_amsl_m) > 10.0:

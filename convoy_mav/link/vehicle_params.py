@@ -2,8 +2,9 @@
 that decide the flown circle (planner.loiter), read over MAVLink before anything is uploaded.
 
 ArduPlane: NAVL1_LIM_BANK (0: the radius is scaled by EAS2TAS^2), NAVL1_PERIOD (how wide L1
-settles), and the home altitude above sea level (EAS2TAS comes from the barometer plus the EKF
-origin's field elevation). ArduPilot's SITL is recognised by its SIM_SPEEDUP parameter: its
+settles), ROLL_LIMIT_DEG and RLL2SRV_TCONST (where the circle lies in wind, planner.l1; read when
+the firmware has them), and the home altitude above sea level (EAS2TAS comes from the barometer
+plus the EKF origin's field elevation). ArduPilot's SITL is recognised by its SIM_SPEEDUP parameter: its
 simulated pitot divides by EAS2TAS twice (SIM_Aircraft::update_eas_airspeed and
 SITL_State::_update_airspeed), so its aircraft fly EAS * EAS2TAS^2; the project's fake vehicles
 say the same with SIM_PITOT_SITL. PX4 flies the commanded circle; nothing is read.
@@ -28,10 +29,13 @@ class LoiterFacts:
     navl1_period_s: float | None
     home_alt_amsl_m: float | None
     sitl_pitot: bool
+    roll_limit_deg: float | None = None
+    roll_tau_s: float | None = None
 
     def as_dict(self) -> dict:
         return {"sysid": self.sysid, "autopilot": self.autopilot, "NAVL1_LIM_BANK": self.navl1_lim_bank_deg,
-                "NAVL1_PERIOD": self.navl1_period_s, "home_alt_amsl_m": self.home_alt_amsl_m,
+                "NAVL1_PERIOD": self.navl1_period_s, "ROLL_LIMIT_DEG": self.roll_limit_deg,
+                "RLL2SRV_TCONST": self.roll_tau_s, "home_alt_amsl_m": self.home_alt_amsl_m,
                 "sitl_pitot": self.sitl_pitot}
 
 
@@ -79,7 +83,7 @@ def loiter_facts(name: str, link, sysid: int, compid: int, autopilot: str, *,
     return facts_from(name, sysid, autopilot, p, home_alt)
 
 
-OPTIONAL_PARAMS = ("SIM_SPEEDUP", "SIM_PITOT_SITL")
+OPTIONAL_PARAMS = ("SIM_SPEEDUP", "SIM_PITOT_SITL", "ROLL_LIMIT_DEG", "RLL2SRV_TCONST")
 
 
 def facts_from(name: str, sysid: int, autopilot: str, p: dict, home_alt: float | None) -> LoiterFacts:
@@ -90,7 +94,8 @@ def facts_from(name: str, sysid: int, autopilot: str, p: dict, home_alt: float |
         sitl = bool(p["SIM_PITOT_SITL"])          # the project's fake vehicle says which it is
     else:
         sitl = p.get("SIM_SPEEDUP") is not None   # ArduPilot's own SITL
-    return LoiterFacts(name, sysid, autopilot, p["NAVL1_LIM_BANK"], p["NAVL1_PERIOD"], home_alt, sitl)
+    return LoiterFacts(name, sysid, autopilot, p["NAVL1_LIM_BANK"], p["NAVL1_PERIOD"], home_alt, sitl,
+                       roll_limit_deg=p.get("ROLL_LIMIT_DEG"), roll_tau_s=p.get("RLL2SRV_TCONST"))
 
 
 OFFER = ("plan again with the vehicle's values in the scenario ([autopilot] / launch.alt_amsl_m), or "
@@ -102,11 +107,12 @@ def mismatches(plan_doc: dict, facts: LoiterFacts, *, alt_tol_m: float = 10.0) -
     out = []
     if facts.autopilot != "ardupilot":
         return out
-    for key, val, unit in (("navl1_lim_bank_deg", facts.navl1_lim_bank_deg, "deg"),
-                           ("navl1_period_s", facts.navl1_period_s, "s")):
+    for key, pname, val, unit in (("navl1_lim_bank_deg", "NAVL1_LIM_BANK", facts.navl1_lim_bank_deg, "deg"),
+                                  ("navl1_period_s", "NAVL1_PERIOD", facts.navl1_period_s, "s"),
+                                  ("roll_limit_deg", "ROLL_LIMIT_DEG", facts.roll_limit_deg, "deg"),
+                                  ("roll_time_constant_s", "RLL2SRV_TCONST", facts.roll_tau_s, "s")):
         planned = plan_doc.get(key)
         if planned is not None and val is not None and abs(float(planned) - val) > 1e-3:
-            pname = "NAVL1_LIM_BANK" if key == "navl1_lim_bank_deg" else "NAVL1_PERIOD"
             out.append(f"{pname} is {val:g} {unit} on the vehicle, the plan assumed {float(planned):g} "
                        f"(scenario [autopilot] {key})")
     la = plan_doc.get("launch_alt_amsl_m")

@@ -93,10 +93,16 @@ def settled_circle(aim_m: float, tas_mps: float, wind_mps: float, direction: int
     roll_limit_deg, with a first-order lag roll_tau_s (RLL2SRV_TCONST) and a roll-rate limit;
     the air heading turns at turn_efficiency * g tan(bank) / V. Wind blows along +x. Integrated at
     dt_s from a point on the aimed circle for `laps` laps; the second half is fitted (least
-    squares). In wind the circle is not centred where it is commanded: the groundspeed, hence the
-    centripetal demand, changes round the lap, and the roll lags it. With SITL's plane (k 0.75,
-    RLL2SRV_TCONST 0.25, NAVL1_PERIOD 15) in 6 m/s at 22 m/s and 176 m the centre lies 2.9 m off,
-    mostly across the wind; ArduPilot SITL flew 3.3 m (lab, field0-slack2-wind6).
+    squares).
+
+    Why the centre moves in wind: an airframe turning with only k of the demanded acceleration
+    settles outside the aim by e = V_g^2 (1/k - 1) / (Kx r) (planner.loiter), which grows with the
+    groundspeed squared. Round the lap the aircraft flies downwind on one side and upwind on the
+    other, so the circle bulges out on the downwind side: its centre moves by about e * 2 W / V,
+    across the wind (to the right of downwind for a counter-clockwise circle), a little along it
+    from the roll lag. With k = 1 it stays put. SITL's plane (k 0.75, NAVL1_PERIOD 15,
+    RLL2SRV_TCONST 0.25) at 22 m/s and 176 m in 6 m/s: 2.9 m; ArduPilot SITL flew 3.3 m (lab,
+    field0-slack2-wind6); NAVL1_PERIOD 17: 3.7 m.
     """
     V = max(tas_mps, 1.0)
     lim = math.radians(roll_limit_deg)

@@ -74,8 +74,8 @@ class LoiterModel:
     compensate: False plans the old way (command the planned radius; its flown circle is then
     only predicted, not corrected). wind_mps: the steady wind the loiter is flown in; with it,
     ArduPlane's circle is a little wider and its centre lies off the commanded one
-    (`center_offset_m`, planner.l1.settled_circle), from the roll lag (roll_tau_s) and the
-    changing groundspeed round the lap.
+    (`center_offset_m`, planner.l1.settled_circle): L1's settling offset grows with the
+    groundspeed, which changes round the lap.
     """
 
     autopilot: str = "ardupilot"

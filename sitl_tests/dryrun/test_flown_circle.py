@@ -69,3 +69,30 @@ def test_common_speed_error_leaves_the_entry_spacing(tmp_path, err):
     slack = rep["timing"]["handoff_slack_s"]
     assert abs(cov["entry_spacing_s"]["min"] - want) <= slack, (cov, want, slack)
     assert abs(cov["entry_spacing_s"]["max"] - want) <= slack, (cov, want, slack)
+
+
+def test_wind_loiters_are_commanded_off_centre_for_the_vehicles_l1(tmp_path):
+    """6 m/s wind: ArduPlane's circle settles ~3 m off its commanded centre (planner.l1), more
+    with a longer NAVL1_PERIOD. The scenario says NAVL1_PERIOD 15 and RLL2SRV_TCONST 0.25
+    (plane.parm); the fake vehicles say the firmware's 17 and 0.5, so the dry run plans again with
+    theirs, commands every loiter further off, and the circles flown lie about the planned centre."""
+    cell = Cell(0.0, 0.15, 6.0)
+    sc = tmp_path / "wind.toml"
+    sc.write_text(cell_toml(cell))
+    lines: list[str] = []
+    rep = run_dryrun(sc, tmp_path / "out", DryRunOptions(start="common", sim_params={
+        **SITL_LIKE_PARAMS, "NAVL1_PERIOD": 17.0, "RLL2SRV_TCONST": 0.5}, **FAST), log=lines.append)
+    said = [ln for ln in lines if "planned again with what the vehicles say" in ln]
+    assert said and "NAVL1_PERIOD is 17 s" in said[0] and "RLL2SRV_TCONST is 0.5 s" in said[0], lines
+    facts = rep["flown"]["vehicle_params"].values()
+    assert {f["RLL2SRV_TCONST"] for f in facts} == {0.5} and {f["ROLL_LIMIT_DEG"] for f in facts} == {65.0}
+    import json
+    plan = json.loads((tmp_path / "out" / "plan" / "plan.json").read_text())
+    assert plan["roll_time_constant_s"] == 0.5 and plan["navl1_period_s"] == 17.0
+    # commanded 3.7 m off (with the scenario's NAVL1_PERIOD 15: 2.9 m), flown within a metre of the
+    # planned centre (commanded at it, the fake flies 3.7 m off)
+    assert all(3.3 < a["commanded_center_offset_m"] < 4.5 for a in plan["aircraft"]), \
+        [a["commanded_center_offset_m"] for a in plan["aircraft"]]
+    assert all(a["flown"]["center_offset_m"] < 1.0 for a in rep["aircraft"]), \
+        [a["flown"]["center_offset_m"] for a in rep["aircraft"]]
+    assert rep["coverage"]["covered_fraction"] >= 0.999
