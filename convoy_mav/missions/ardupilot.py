@@ -101,8 +101,14 @@ def build(plan, ap, f, opts, *, timing: str = "mission") -> tuple[list[MissionIt
         x, y = C.enu_to_e7(plan, *f.departure)
         where["departure"] = add(command=C.NAV_WAYPOINT, frame=rel, param2=float(round(opts.departure_accept_m)),
                                  x=x, y=y, z=C.q(f.transit_alt_m))
+    # A and J too: with WP_RADIUS ArduPlane would hand over to the loiter ~50 m early and capture
+    # the circle from inside that corner, differently for each course in wind; from the tangent
+    # point itself L1 is already where its circle law settles. (The release form keeps the
+    # autopilot's acceptance: the ground station sends it on from wherever it is on its circle.)
+    accept = float(round(opts.departure_accept_m)) if f.departure is not None and timing == "mission" else 0.0
     x, y = C.enu_to_e7(plan, *f.arrive)
-    where["staging_arrive"] = add(command=C.NAV_WAYPOINT, frame=rel, x=x, y=y, z=C.q(f.transit_alt_m))
+    where["staging_arrive"] = add(command=C.NAV_WAYPOINT, frame=rel, param2=accept, x=x, y=y,
+                                  z=C.q(f.transit_alt_m))
     x, y = C.enu_to_e7(plan, *f.staging_command_center)
     if timing == "mission":
         where["staging"] = add(command=C.NAV_LOITER_TURNS, frame=rel, param1=float(f.hold_turns),
@@ -112,7 +118,7 @@ def build(plan, ap, f, opts, *, timing: str = "mission") -> tuple[list[MissionIt
         where["staging"] = add(command=C.NAV_LOITER_UNLIM, frame=rel, param3=sign * f.staging_cmd_radius_m,
                                x=x, y=y, z=C.q(f.transit_alt_m))
     x, y = C.enu_to_e7(plan, *f.join)
-    where["join"] = add(command=C.NAV_WAYPOINT, frame=rel, x=x, y=y, z=C.q(f.circle_alt_m))
+    where["join"] = add(command=C.NAV_WAYPOINT, frame=rel, param2=accept, x=x, y=y, z=C.q(f.circle_alt_m))
     x, y = C.enu_to_e7(plan, *f.circle_command_center)
     where["circle"] = add(command=C.NAV_LOITER_UNLIM, frame=rel, param3=sign * f.circle_cmd_radius_m,
                           x=x, y=y, z=C.q(f.circle_alt_m))

@@ -150,6 +150,9 @@ class Options:
     l1_period_s: float = 15.0            # NAVL1_PERIOD of ArduPilot SITL's plane.parm (firmware 17)
     l1_damping: float = 0.75             # NAVL1_DAMPING default
     roll_tau_s: float = 0.5              # RLL2SRV_TCONST default (build: [autopilot] roll_time_constant_s)
+    # roll-rate limit in that turn (deg/s): RLL2SRV_RMAX of ArduPilot SITL's plane.parm, and the
+    # fake vehicles' airframe (sim.kinematics); a 62 deg turn takes 0.07 s longer with it
+    roll_rate_max_dps: float = 90.0
 
 
 @dataclass(frozen=True)
@@ -331,7 +334,8 @@ def first_entries(track: CircleTrack, phi_join: float, t_join: float, r_m: float
 @lru_cache(maxsize=8192)
 def line_capture(delta_cdeg: int, course_cdeg: int, airspeed_mps: float, wind_e_mps: float,
                  wind_n_mps: float, period_s: float, damping: float, roll_limit_deg: float,
-                 turn_efficiency: float, roll_tau_s: float) -> tuple[float, float]:
+                 turn_efficiency: float, roll_tau_s: float,
+                 roll_rate_max_dps: float = 0.0) -> tuple[float, float]:
     """(seconds, metres along the line) until L1 has captured a straight line that the aircraft
     starts on with its ground course `delta_cdeg` centi-degrees (CCW) off the line's course
     `course_cdeg` (CCW from east), in a steady wind.
@@ -340,7 +344,8 @@ def line_capture(delta_cdeg: int, course_cdeg: int, airspeed_mps: float, wind_e_
     L1 = damping * period * V_g / pi, nu = nu2 + asin(xtrack / L1) (|asin arg| <= 0.7071,
     |nu| <= 90 deg), lateral acceleration 4 damping^2 V_g^2 / L1 * sin(nu), limited by the roll
     limit; the path curves at turn_efficiency * g * tan(roll), roll following its demand with a
-    first-order lag roll_tau_s (RLL2SRV_TCONST). Integrated at 20 Hz to within 0.5 m and 0.5 deg
+    first-order lag roll_tau_s (RLL2SRV_TCONST) at most roll_rate_max_dps (RLL2SRV_RMAX; 0: no
+    limit). Integrated at 20 Hz to within 0.5 m and 0.5 deg
     of the line (at most 120 s). Cached on whole centi-degrees: every layout is a lookup.
     """
     g = 9.80665
@@ -368,7 +373,11 @@ def line_capture(delta_cdeg: int, course_cdeg: int, airspeed_mps: float, wind_e_
         nu = max(-0.5 * math.pi, min(0.5 * math.pi, nu))
         a_cmd = 4.0 * damping * damping * gs * gs / l1 * math.sin(nu)      # + left (CCW)
         roll_cmd = math.atan(max(-a_max, min(a_max, a_cmd)) / g)
-        roll += (roll_cmd - roll) * min(1.0, dt / roll_tau_s)
+        d_roll = (roll_cmd - roll) * min(1.0, dt / roll_tau_s)
+        if roll_rate_max_dps > 0.0:
+            step = math.radians(roll_rate_max_dps) * dt
+            d_roll = max(-step, min(step, d_roll))
+        roll += d_roll
         psi += turn_efficiency * g * math.tan(roll) / airspeed_mps * dt
         x += vx * dt
         y += vy * dt
@@ -403,7 +412,7 @@ def capture_interp(delta_rad: float, course_rad: float, V: float, wind: tuple[fl
     i0 = math.floor(x)
     w = x - i0
     args = (round(V, 3), round(wind[0], 3), round(wind[1], 3), opts.l1_period_s, opts.l1_damping,
-            opts.launch_turn_roll_deg, opts.turn_efficiency, opts.roll_tau_s)
+            opts.launch_turn_roll_deg, opts.turn_efficiency, opts.roll_tau_s, opts.roll_rate_max_dps)
     if calm:
         courses = ((0, 1.0),)
     else:

@@ -169,6 +169,7 @@ def test_capture_in_wind_is_interpolated_in_course_not_rounded():
         c = math.radians(course_deg)
         gs = v + wind[0] * math.cos(c)             # nearly: the loss compares like with like
         exact = tl.line_capture(int(round(delta_deg * 100)), int(round(course_deg * 100)), v, *wind,
-                                o.l1_period_s, o.l1_damping, o.launch_turn_roll_deg, o.turn_efficiency, o.roll_tau_s)
+                                o.l1_period_s, o.l1_damping, o.launch_turn_roll_deg, o.turn_efficiency, o.roll_tau_s,
+                                o.roll_rate_max_dps)
         t, x = tl.capture_interp(math.radians(delta_deg), c, v, wind, o)
         assert (t - x / gs) == pytest.approx(exact[0] - exact[1] / gs, abs=0.03), course_deg
