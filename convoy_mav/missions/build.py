@@ -24,7 +24,7 @@ from convoy_mav.errors import MissionError
 from convoy_mav.geo import geodetic2enu
 from convoy_mav.missions import timeline as tl
 from convoy_mav.missions.items import MissionItem
-from convoy_mav.planner.loiter import LoiterModel, eas2tas_isa, loiter_model
+from convoy_mav.planner.loiter import LoiterModel, eas2tas_isa, loiter_model, turn_efficiency_at
 from convoy_mav.planner.wind import wind_vector_mps
 from convoy_mav.scenario import AutopilotSpec
 
@@ -127,6 +127,9 @@ def options_from_plan(plan, *, air_temp_c: float | None = None, **overrides) -> 
         launch_turn_roll_deg=float((getattr(sc, "autopilot", None) or AutopilotSpec()).roll_limit_deg),
         roll_tau_s=float((getattr(sc, "autopilot", None) or AutopilotSpec()).roll_time_constant_s),
         loiter=_loiter_model(plan, k, k_isa),
+        # ArduPlane's airframe turns less efficiently the slower it flies (planner.loiter)
+        **({"turn_efficiency": turn_efficiency_at(float(plan.aircraft[0].airspeed_mps) * k)}
+           if plan.aircraft[0].autopilot == "ardupilot" else {}),
         launch_alt_amsl_m=float(plan.launch_alt_amsl_m),
     )
     kw.update(overrides)

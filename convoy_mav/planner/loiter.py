@@ -11,10 +11,11 @@ ArduPlane (AP_L1_Control, ArduPilot 90700977, read in source and confirmed on it
   centripetal term V^2 / r; an airframe that turns with only a fraction k of the demanded lateral
   acceleration settles where k (Kx e + V^2 / r) = V^2 / r, e = r - aim, i.e.
   r = (aim + sqrt(aim^2 + 4 c)) / 2 with c = V^2 (1/k - 1) / Kx: a few metres wide. k = 0.75
-  reproduces the real ArduPlane logs (shared/data/arduplane: 158.1 / 206.9 m flown for aims of
-  151.5 / 201.9 m at 23.5 m/s) and SITL (137.4-137.7 m for 129 m at the sea-level field with
-  NAVL1_PERIOD 15: this model 137.1 m; 173.6 m for 129 m at a 2,500 m field: 175.6 m, its
-  barometer's EAS2TAS there being slightly below the standard atmosphere's).
+  at 23.5 m/s reproduces the real ArduPlane logs (shared/data/arduplane: 158.1 / 206.9 m flown
+  for aims of 151.5 / 201.9 m), and k falling with the airspeed (`turn_efficiency_at`) ArduPilot
+  SITL at every field (NAVL1_PERIOD 15, 129 m commanded: 137.8 m flown at sea level, this model
+  137.7 m; 157.9 m at 1,500 m: 157.8 m; 173.6 m at 2,500 m: 173.5 m). With k constant the
+  model flew 2 m wide at 2,500 m, where SITL's pitot artifact has it fly 28.5 m/s.
 - NAV_LOITER_UNLIM stores the radius in whole metres; LOITER_TURNS in whole metres up to 255 m
   and in 10 m steps above (AP_Mission::mission_cmd_to_mavlink_int / format_loiter).
 - DO_CHANGE_SPEED does not change the aim when NAVL1_LIM_BANK is 0.
@@ -37,8 +38,23 @@ NAVL1_LIM_BANK_DEFAULT_DEG = 0.0
 NAVL1_DAMPING_DEFAULT = 0.75
 ROLL_LIMIT_DEG_DEFAULT = 45.0          # ROLL_LIMIT_DEG
 ROLL_TAU_S_DEFAULT = 0.5               # RLL2SRV_TCONST
-# Fraction of the demanded lateral acceleration the airframe turns with (fitted, see above).
+# Fraction of the demanded lateral acceleration the airframe turns with (fitted, see above), at
+# the real logs' 23.5 m/s. It is not a constant: ArduPilot SITL's settling offset e r = c grows
+# only as the square root of the true airspeed, not as V^2 (c = 1,028 m^2 at 22.2 m/s, 1,077 at
+# 24.5, 1,120 at 25.7, 1,155 at 28.5: fixtures single-field0/1500/2500 and the lab matrix; the
+# real logs at 23.5 m/s: 1,039), so 1/k - 1 scales as V^-1.5 (`turn_efficiency_at`).
 L1_TURN_EFFICIENCY = 0.75
+TURN_EFFICIENCY_REF_MPS = 23.5
+TURN_EFFICIENCY_SPEED_EXP = 1.5
+
+
+def turn_efficiency_at(tas_mps: float, k_ref: float = L1_TURN_EFFICIENCY,
+                       v_ref_mps: float = TURN_EFFICIENCY_REF_MPS) -> float:
+    """The airframe's turn efficiency at a true airspeed: 1/k - 1 = (1/k_ref - 1) (v_ref / V)^1.5;
+    k_ref itself with v_ref_mps 0."""
+    if v_ref_mps <= 0.0:
+        return k_ref
+    return 1.0 / (1.0 + (1.0 / k_ref - 1.0) * (v_ref_mps / max(tas_mps, 1.0)) ** TURN_EFFICIENCY_SPEED_EXP)
 
 
 def eas2tas_isa(alt_amsl_m: float) -> float:
@@ -84,8 +100,9 @@ class LoiterModel:
     target_eas_mps: float = 22.0
     lim_bank_deg: float = NAVL1_LIM_BANK_DEFAULT_DEG
     l1_period_s: float = NAVL1_PERIOD_DEFAULT_S
-    turn_efficiency: float = L1_TURN_EFFICIENCY
+    turn_efficiency: float = L1_TURN_EFFICIENCY        # at turn_efficiency_ref_mps (0: at any speed)
     compensate: bool = True
+    turn_efficiency_ref_mps: float = TURN_EFFICIENCY_REF_MPS
     wind_mps: float = 0.0
     l1_damping: float = NAVL1_DAMPING_DEFAULT
     roll_limit_deg: float = ROLL_LIMIT_DEG_DEFAULT
@@ -111,9 +128,14 @@ class LoiterModel:
             return commanded_m * k2
         return max(rsl * k2, commanded_m)
 
+    @property
+    def k(self) -> float:
+        """The turn efficiency at this model's true airspeed."""
+        return turn_efficiency_at(self.tas_mps, self.turn_efficiency, self.turn_efficiency_ref_mps)
+
     def _c(self) -> float:
         kx = (2.0 * math.pi / self.l1_period_s) ** 2
-        return self.tas_mps ** 2 * (1.0 / self.turn_efficiency - 1.0) / kx
+        return self.tas_mps ** 2 * (1.0 / self.k - 1.0) / kx
 
     def settled_m(self, aim_m: float) -> float:
         """Where L1 settles for an aim (see the module docstring)."""
@@ -124,7 +146,7 @@ class LoiterModel:
     def _in_wind(self, aim_m: float, direction: int, wind_mps: float):
         return settled_circle(round(aim_m, 2), round(self.tas_mps, 3), round(wind_mps, 2), direction,
                               period_s=self.l1_period_s, damping=self.l1_damping,
-                              turn_efficiency=self.turn_efficiency, roll_tau_s=self.roll_tau_s,
+                              turn_efficiency=round(self.k, 4), roll_tau_s=self.roll_tau_s,
                               roll_limit_deg=self.roll_limit_deg)
 
     def wind_widening_m(self, aim_m: float) -> float:

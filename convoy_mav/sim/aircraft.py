@@ -44,6 +44,7 @@ import math
 from dataclasses import dataclass, replace
 
 from convoy_mav import geo
+from convoy_mav.planner.loiter import turn_efficiency_at
 from convoy_mav.sim import guidance as gd
 from convoy_mav.sim.kinematics import (AirframeLimits, DubinsState, Gusts, advance, eas2tas_air,
                                        eas2tas_isa)
@@ -94,7 +95,9 @@ ARDUPILOT_DEFAULTS: dict[str, float] = {
     "RTL_ALTITUDE": 100.0,        # m above home
     "BARO_FIELD_ELV": 0.0,        # field elevation the barometer assumes until it learns one
     "SIM_ORIGIN_S": 20.0,         # s after boot when GPS gives the field elevation (if disarmed)
-    "SIM_TURN_EFF": 0.748,        # airframe turn efficiency, calibrated on SITL logs
+    "SIM_TURN_EFF": 0.748,        # airframe turn efficiency, calibrated on SITL logs, at ...
+    "SIM_TURN_EFF_VREF": 23.5,    # ... this true airspeed (m/s); it falls with the speed as ArduPilot
+                                  # SITL's does (planner.loiter.turn_efficiency_at); 0: constant
     "SIM_AIR_TEMP_C": 30.0,       # simulated air temperature (SITL's)
     "SIM_PITOT_SITL": 0.0,        # 1: ArduPilot SITL's pitot artifact (see _nav_tick); 0: real physics
     "SIM_ARSPD_ERR": 0.0,         # airspeed calibration error: true airspeed flown = expected * (1 + this)
@@ -992,6 +995,11 @@ class Aircraft:
     def _sync_limits(self) -> None:
         """The SIM_* parameters (settable over PARAM_SET) are the airframe's physics."""
         k = self.params.get("SIM_TURN_EFF", self._base_limits.turn_efficiency)
+        vref = self.params.get("SIM_TURN_EFF_VREF", 0.0)
+        s = getattr(self, "_s", None)        # None while the aircraft is being built
+        if vref > 0.0 and s is not None and s.tas_mps > 1.0:
+            # to 1e-4: the limits are rebuilt only when it changes
+            k = round(turn_efficiency_at(s.tas_mps, min(max(k, 0.05), 1.0), vref), 4)
         t = self.params.get("SIM_AIR_TEMP_C", self._base_limits.air_temp_c)
         # ArduPlane's roll controller time constant is the closed-loop roll lag
         tau = self.params.get("RLL2SRV_TCONST", self._base_limits.roll_tau_s) if self._ap \

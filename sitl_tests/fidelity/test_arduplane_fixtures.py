@@ -31,15 +31,14 @@ MAV_CMD_DO_SET_MODE = 176
 TAKEOFF_TOL_S = 0.5           # take-off complete (item 2 reached: see sim.aircraft)
 ROLL_START_TOL_S = 0.5        # take-off roll begins after the AUTO acknowledgement
 STAGING_ARRIVE_TOL_S = 1.0    # arrival at the staging loiter (the waypoint before it reached); measured <= 0.7
-# staging loiter left (LOITER_TURNS reached); measured <= 1.0 s, except 1.28 s (the fake later)
-# at the 2,500 m field since the fake flies ArduPlane's altitude slope and roll lag (it was
-# 1.0 s there before): not explained yet, so the bound is loose here rather than hiding it
-STAGING_EXIT_TOL_S = 1.5
-JOIN_TOL_S = 1.5              # join waypoint reached (1.08 s at 2,500 m: the staging exit's lateness, above)
-FIRST_ENTRY_TOL_S = 1.5       # first time inside the convoy disk
-# flown radius of the protection loiter; at 2,500 m the fake flies 2.1 m wider than the SITL
-# (open: the SITL's EAS2TAS there is not quite the standard atmosphere's)
-RADIUS_TOL_M = {"default-common": 1.0, "single-field0": 1.0, "single-field1500": 1.0, "single-field2500": 2.5}
+# staging loiter left (LOITER_TURNS reached); measured <= 0.88 s (2,500 m field). It was 1.28 s
+# there while the fake's turn efficiency did not fall with the airspeed: its staging circle
+# was 2 m wider than SITL's at 28.5 m/s, its lap 1 % longer (planner.loiter.turn_efficiency_at)
+STAGING_EXIT_TOL_S = 1.25
+JOIN_TOL_S = 1.0              # join waypoint reached; measured <= 0.8 s
+FIRST_ENTRY_TOL_S = 1.0       # first time inside the convoy disk; measured <= 0.8 s
+# flown radius of the protection loiter; measured <= 0.07 m (2.1 m at 2,500 m before the above)
+RADIUS_TOL_M = {"default-common": 0.5, "single-field0": 0.5, "single-field1500": 0.5, "single-field2500": 0.5}
 
 
 def _flight(path: Path, plan: dict) -> dict[int, dict]:

@@ -16,7 +16,7 @@ SITL = dict(period_s=15.0, damping=0.75, turn_efficiency=0.75, roll_tau_s=0.25, 
 @pytest.mark.parametrize("aim", [120.0, 176.7, 250.0])
 def test_still_air_matches_the_closed_form(aim):
     c = settled_circle(aim, 22.2, 0.0, -1, **SITL)
-    m = LoiterModel(tas_mps=22.2, l1_period_s=15.0, turn_efficiency=0.75)
+    m = LoiterModel(tas_mps=22.2, l1_period_s=15.0, turn_efficiency=0.75, turn_efficiency_ref_mps=0.0)
     assert math.hypot(c.along_m, c.across_m) < 0.01
     assert c.radius_m == pytest.approx(m.settled_m(aim), abs=0.15)      # k (Kx e + V^2/r) = V^2/r
 

@@ -71,8 +71,9 @@ def test_compensation_off_commands_the_plan_and_px4_is_the_identity():
 @pytest.mark.parametrize("name", ["single-field0", "single-field1500", "single-field2500"])
 def test_model_predicts_the_circle_arduplane_sitl_flew(name):
     """Recorded on the real SITL (NAVL1_PERIOD 15, its pitot artifact): the model's flown radius
-    for the commanded one is within 2.5 m (the SITL's barometer puts EAS2TAS slightly below the
-    standard atmosphere's at altitude: 2 m narrower at the 2,500 m field)."""
+    for the commanded one is within 0.5 m at every field (0.15 m measured: 137.7 / 157.8 / 173.5 m
+    for 137.8 / 157.9 / 173.6 m). With a turn efficiency that does not fall with the airspeed it
+    was 2 m wide at the 2,500 m field (28.5 m/s there)."""
     src = DATA / name
     plan = json.loads((src / "plan.json").read_text())
     ac = plan["aircraft"][0]
@@ -84,6 +85,6 @@ def test_model_predicts_the_circle_arduplane_sitl_flew(name):
     flown = circle_stats(e[late] - ac["center_e_m"], n[late] - ac["center_n_m"]).mean_radius_m
     m = loiter_model("ardupilot", alt_amsl_m=plan["launch_alt_amsl_m"] + ac["altitude_m"],
                      airspeed_eas_mps=float(ac["airspeed_mps"]), l1_period_s=15.0, sitl_pitot=True)
-    assert abs(m.flown_m(cmd) - flown) <= 2.5, (name, cmd, flown, m.flown_m(cmd))
+    assert abs(m.flown_m(cmd) - flown) <= 0.5, (name, cmd, flown, m.flown_m(cmd))
     # and the unmodelled alternative is far off: the plain commanded radius
     assert flown - cmd > 7.0
