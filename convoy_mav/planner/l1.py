@@ -100,9 +100,9 @@ def settled_circle(aim_m: float, tas_mps: float, wind_mps: float, direction: int
     groundspeed squared. Round the lap the aircraft flies downwind on one side and upwind on the
     other, so the circle bulges out on the downwind side: its centre moves by about e * 2 W / V,
     across the wind (to the right of downwind for a counter-clockwise circle), a little along it
-    from the roll lag. With k = 1 it stays put. SITL's plane (k 0.75, NAVL1_PERIOD 15,
-    RLL2SRV_TCONST 0.25) at 22 m/s and 176 m in 6 m/s: 2.9 m; ArduPilot SITL flew 3.3 m (lab,
-    field0-slack2-wind6); NAVL1_PERIOD 17: 3.7 m.
+    from the roll lag. With k = 1 it stays put. SITL's plane (k 0.73 at 22.2 m/s, NAVL1_PERIOD 15,
+    RLL2SRV_TCONST 0.25) on a 176 m aim in 6 m/s: 3.1 m; ArduPilot SITL flew 3.3 m (lab,
+    field0-slack2-wind6); NAVL1_PERIOD 17: 4.0 m.
     """
     V = max(tas_mps, 1.0)
     lim = math.radians(roll_limit_deg)
@@ -129,4 +129,3 @@ def settled_circle(aim_m: float, tas_mps: float, wind_mps: float, direction: int
     # least squares for x^2 + y^2 = 2 a x + 2 b y + c: centre (a, b), radius sqrt(c + a^2 + b^2)
     (a, b, c), *_ = np.linalg.lstsq(np.c_[2.0 * p, np.ones(len(p))], (p * p).sum(axis=1), rcond=None)
     return SettledCircle(along_m=float(a), across_m=float(b), radius_m=math.sqrt(max(float(c + a * a + b * b), 0.0)))
-

@@ -89,9 +89,9 @@ def test_wind_loiters_are_commanded_off_centre_for_the_vehicles_l1(tmp_path):
     import json
     plan = json.loads((tmp_path / "out" / "plan" / "plan.json").read_text())
     assert plan["roll_time_constant_s"] == 0.5 and plan["navl1_period_s"] == 17.0
-    # commanded 3.7 m off (with the scenario's NAVL1_PERIOD 15: 2.9 m), flown within a metre of the
-    # planned centre (commanded at it, the fake flies 3.7 m off)
-    assert all(3.3 < a["commanded_center_offset_m"] < 4.5 for a in plan["aircraft"]), \
+    # commanded 4.0 m off (with the scenario's NAVL1_PERIOD 15: 3.1 m), flown within a metre of the
+    # planned centre (commanded at it, the fake flies 4 m off)
+    assert all(3.5 < a["commanded_center_offset_m"] < 4.5 for a in plan["aircraft"]), \
         [a["commanded_center_offset_m"] for a in plan["aircraft"]]
     assert all(a["flown"]["center_offset_m"] < 1.0 for a in rep["aircraft"]), \
         [a["flown"]["center_offset_m"] for a in rep["aircraft"]]
