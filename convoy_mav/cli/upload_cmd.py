@@ -36,6 +36,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--home-timeout", type=float, default=60.0, metavar="S",
                    help="seconds to wait for a vehicle that has no home position yet (just powered "
                         "on, no GPS fix), and for a NO_SPACE it answers right after boot (default 60)")
+    p.add_argument("--in-flight", action="store_true",
+                   help="write to vehicles that are armed (refused otherwise): every item goes with "
+                        "its current flag cleared, so the autopilot keeps flying its current item number")
     p.add_argument("--dry-run", action="store_true",
                    help="show what would be sent to whom and run the checks; write nothing to any "
                         "vehicle (only heartbeats and read-only requests such as HOME_POSITION are sent)")
@@ -65,7 +68,7 @@ def run(args: argparse.Namespace) -> int:
                           signing_key=key, home_max_distance_m=args.max_home_distance,
                           dry_run=args.dry_run, attempts=args.attempts, discover_timeout_s=args.timeout,
                           only=only, home_timeout_s=args.home_timeout,
-                          check_params=not args.no_param_check)
+                          check_params=not args.no_param_check, in_flight=args.in_flight)
     print(report.table())
     if only is not None:
         n_all = len(report.outcomes)

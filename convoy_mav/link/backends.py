@@ -26,6 +26,7 @@ from convoy_mav.missions.items import MissionItem
 BACKENDS = ("pymavlink", "mavsdk")
 DOWNLOAD_WINDOW_ARDUPILOT = 8
 MAV_CMD_GET_HOME_POSITION = 410
+MAV_MODE_FLAG_SAFETY_ARMED = 128
 MSG_ID_HOME_POSITION = 242
 MSG_ID_GPS_RAW_INT = 24
 MSG_ID_SYSTEM_TIME = 2
@@ -65,6 +66,11 @@ class PymavlinkVehicle:
         if msg is None:
             return None
         return msg.latitude / 1e7, msg.longitude / 1e7, msg.altitude / 1000.0
+
+    def armed(self) -> bool | None:
+        """HEARTBEAT base_mode's MAV_MODE_FLAG_SAFETY_ARMED (None: no HEARTBEAT heard yet)."""
+        hb = self.link.latest(self.sysid, "HEARTBEAT")
+        return None if hb is None else bool(hb.base_mode & MAV_MODE_FLAG_SAFETY_ARMED)
 
     def params(self, names: tuple[str, ...], optional: tuple[str, ...] = ()) -> dict[str, float | None]:
         """Parameter values (PARAM_REQUEST_READ); an `optional` one the vehicle lacks is None."""
@@ -170,6 +176,13 @@ class MavsdkVehicle:
                 return h.latitude_deg, h.longitude_deg, h.absolute_altitude_m
             time.sleep(0.1)
         return None
+
+    def armed(self) -> bool | None:
+        """MAVSDK telemetry's armed state (None: not known)."""
+        try:
+            return bool(self.telemetry.armed())
+        except Exception:       # MAVSDK raises while it has no telemetry from the system yet
+            return None
 
     def params(self, names: tuple[str, ...], optional: tuple[str, ...] = ()) -> dict[str, float | None]:
         """Parameter values through MAVSDK's param plugin; an `optional` one it lacks is None."""

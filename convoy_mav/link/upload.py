@@ -18,7 +18,7 @@ import sys
 import threading
 import time
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from datetime import datetime, timezone
 from pathlib import Path
 
@@ -293,7 +293,8 @@ def _param_problems(pm: PlanMissions, mapping: dict[str, int], vehicles: dict, h
 
 
 def _precheck(pm: PlanMissions, mapping: dict[str, int], vehicles: dict, home_max_distance_m: float,
-              home_timeout_s: float = 0.0, out=None, check_params: bool = True) -> list[str]:
+              home_timeout_s: float = 0.0, out=None, check_params: bool = True,
+              in_flight: bool = False) -> list[str]:
     """Every reason not to write anything (all vehicles checked, not just the first)."""
     problems = []
     launch = pm.launch
@@ -305,6 +306,14 @@ def _precheck(pm: PlanMissions, mapping: dict[str, int], vehicles: dict, home_ma
             problems.append(f"{ac.name} (sysid {v.sysid}): HEARTBEAT autopilot is "
                             f"{AUTOPILOT_NAMES.get(v.autopilot, v.autopilot)} ({v.autopilot}), the mission is "
                             f"written for {ac.autopilot} ({want})")
+            continue
+        if not in_flight and v.armed():
+            # the plan files mark the take-off current: PX4 flies an uploaded mission from its
+            # current item at once, so an airborne PX4 would turn back to its take-off
+            problems.append(f"{ac.name} (sysid {v.sysid}): armed; a mission written now replaces the one "
+                            f"it is flying (a PX4 starts again at the take-off the plan marks current): "
+                            f"land and disarm it first, or give --in-flight to write it with no item "
+                            f"marked current (the autopilot keeps its current item number)")
             continue
         if launch is not None and home_max_distance_m > 0:
             check_home.append(ac)
@@ -459,7 +468,8 @@ def upload_fleet(plan_dir: str | Path, connections: list[str], *, backend: str =
                  home_max_distance_m: float = 500.0, dry_run: bool = False, attempts: int = 3,
                  discover_timeout_s: float = 5.0, timeouts: Timeouts = Timeouts(),
                  progress: bool | None = None, out=None, only: Iterable[str] | None = None,
-                 home_timeout_s: float = 0.0, check_params: bool = True) -> FleetUploadReport:
+                 home_timeout_s: float = 0.0, check_params: bool = True,
+                 in_flight: bool = False) -> FleetUploadReport:
     """Put each aircraft's mission on its vehicle, verified; see the module docstring.
 
     `only`: names of the aircraft to upload (the others are not contacted and need not be on
@@ -467,13 +477,18 @@ def upload_fleet(plan_dir: str | Path, connections: list[str], *, backend: str =
     that has no home yet (just powered on, no GPS fix), and for a NO_SPACE it answers right
     after boot to clear, in seconds.
 
-    Raises PrecheckError (nothing written) if the mapping, dialect or home check fails, or (with
-    check_params) an ArduPlane's loiter parameters or field elevation are not what the plan assumed.
+    Raises PrecheckError (nothing written) if the mapping, dialect or home check fails, a vehicle
+    is armed (unless `in_flight`: then every item goes with its current flag cleared, so that the
+    autopilot keeps flying its current item number), or (with check_params) an ArduPlane's loiter
+    parameters or field elevation are not what the plan assumed.
     Returns a report; `report.ok` is False if any vehicle failed (each says what it holds).
     """
     out = out if out is not None else sys.stdout
     full = load_plan_missions(plan_dir)
     pm = select_aircraft(full, only)
+    if in_flight:
+        pm = replace(pm, aircraft=tuple(replace(a, items=tuple(replace(it, current=0) for it in a.items))
+                                        for a in pm.aircraft))
     overrides = sysid_map or {}
     if progress is None:
         progress = hasattr(out, "isatty") and out.isatty()
@@ -512,7 +527,7 @@ def upload_fleet(plan_dir: str | Path, connections: list[str], *, backend: str =
         mapping = resolve_mapping(pm, overrides, discovered)
         vehicles = be.vehicles(mapping.values(), timeout_s=discover_timeout_s)
         problems = _precheck(pm, mapping, vehicles, home_max_distance_m, home_timeout_s, out,
-                             check_params=check_params)
+                             check_params=check_params, in_flight=in_flight)
         if problems:
             raise PrecheckError("; ".join(problems) + " (nothing was sent)")
         if dry_run:
