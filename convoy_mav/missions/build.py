@@ -24,7 +24,7 @@ from convoy_mav.errors import MissionError
 from convoy_mav.geo import geodetic2enu
 from convoy_mav.missions import timeline as tl
 from convoy_mav.missions.items import MissionItem
-from convoy_mav.planner.loiter import LoiterModel, eas2tas_isa, loiter_model, turn_efficiency_at
+from convoy_mav.planner.loiter import LoiterModel, eas2tas_isa, loiter_model
 from convoy_mav.planner.wind import wind_vector_mps
 from convoy_mav.scenario import AutopilotSpec
 
@@ -114,6 +114,9 @@ def options_from_plan(plan, *, air_temp_c: float | None = None, **overrides) -> 
     if getattr(plan, "sitl_pitot", False) and plan.aircraft[0].autopilot == "ardupilot":
         k = k * k_isa
     we, wn = wind_vector_mps(float(_get(sc, "wind.speed_mps", 0.0)), float(_get(sc, "wind.from_deg", 0.0)))
+    au = getattr(sc, "autopilot", None) or AutopilotSpec()
+    heading = _launch_heading_deg(plan)
+    loiter = _loiter_model(plan, k, k_isa)
     kw = dict(
         takeoff=bool(_get(sc, "aircraft.takeoff", True)),
         min_separation_m=float(_get(sc, "plan.min_separation_m", 50.0)),
@@ -122,14 +125,14 @@ def options_from_plan(plan, *, air_temp_c: float | None = None, **overrides) -> 
         turn_radius_m=min_turn_radius_m(plan),
         eas2tas=k,
         ardupilot_radius_scale=k_isa * k_isa,
-        launch_heading_deg=_launch_heading_deg(plan),
-        departure_m=ARDUPILOT_DEPARTURE_M if _launch_heading_deg(plan) is not None else 0.0,
-        launch_turn_roll_deg=float((getattr(sc, "autopilot", None) or AutopilotSpec()).roll_limit_deg),
-        roll_tau_s=float((getattr(sc, "autopilot", None) or AutopilotSpec()).roll_time_constant_s),
-        loiter=_loiter_model(plan, k, k_isa),
-        # ArduPlane's airframe turns less efficiently the slower it flies (planner.loiter)
-        **({"turn_efficiency": turn_efficiency_at(float(plan.aircraft[0].airspeed_mps) * k)}
-           if plan.aircraft[0].autopilot == "ardupilot" else {}),
+        launch_heading_deg=heading,
+        departure_m=ARDUPILOT_DEPARTURE_M if heading is not None else 0.0,
+        launch_turn_roll_deg=float(au.roll_limit_deg),
+        roll_tau_s=float(au.roll_time_constant_s),
+        loiter=loiter,
+        # ArduPlane's airframe turns less efficiently the slower it flies: the loiter model's
+        # turn efficiency at the true airspeed flown (planner.loiter.turn_efficiency_at)
+        **({"turn_efficiency": loiter.k} if plan.aircraft[0].autopilot == "ardupilot" else {}),
         launch_alt_amsl_m=float(plan.launch_alt_amsl_m),
     )
     kw.update(overrides)

@@ -79,6 +79,7 @@ from functools import lru_cache
 import numpy as np
 
 from convoy_mav.errors import MissionError
+from convoy_mav.planner.l1 import roll_step
 from convoy_mav.planner.loiter import LoiterModel, eas2tas_isa, store_loiter_turns_m
 from convoy_mav.planner.wind import TWO_PI, CircleTrack, groundspeed_mps
 
@@ -373,11 +374,7 @@ def line_capture(delta_cdeg: int, course_cdeg: int, airspeed_mps: float, wind_e_
         nu = max(-0.5 * math.pi, min(0.5 * math.pi, nu))
         a_cmd = 4.0 * damping * damping * gs * gs / l1 * math.sin(nu)      # + left (CCW)
         roll_cmd = math.atan(max(-a_max, min(a_max, a_cmd)) / g)
-        d_roll = (roll_cmd - roll) * min(1.0, dt / roll_tau_s)
-        if roll_rate_max_dps > 0.0:
-            step = math.radians(roll_rate_max_dps) * dt
-            d_roll = max(-step, min(step, d_roll))
-        roll += d_roll
+        roll = roll_step(roll, roll_cmd, dt, roll_tau_s, roll_rate_max_dps)
         psi += turn_efficiency * g * math.tan(roll) / airspeed_mps * dt
         x += vx * dt
         y += vy * dt

@@ -71,6 +71,17 @@ def l1_loiter(east_m: float, north_m: float, vel_east_mps: float, vel_north_mps:
     return acc_circ, True
 
 
+def roll_step(bank_rad: float, cmd_rad: float, dt_s: float, tau_s: float, max_rate_dps: float) -> float:
+    """The bank after dt_s following its command with a first-order lag tau_s (RLL2SRV_TCONST),
+    at most max_rate_dps per second (RLL2SRV_RMAX; 0: no limit): the fake vehicles' roll
+    (sim.kinematics), for the planner's own integrations."""
+    d = (cmd_rad - bank_rad) * min(1.0, dt_s / tau_s) if tau_s > 0.0 else cmd_rad - bank_rad
+    if max_rate_dps > 0.0:
+        step = math.radians(max_rate_dps) * dt_s
+        d = max(-step, min(step, d))
+    return bank_rad + d
+
+
 @dataclass(frozen=True)
 class SettledCircle:
     """The circle L1 settles on, fitted over its settled laps: the centre's offset from the
@@ -106,7 +117,6 @@ def settled_circle(aim_m: float, tas_mps: float, wind_mps: float, direction: int
     """
     V = max(tas_mps, 1.0)
     lim = math.radians(roll_limit_deg)
-    rate = math.radians(max_roll_rate_dps) * dt_s
     x, y = aim_m, 0.0
     psi = -_HALF_PI * direction            # tangent at (aim, 0): CCW heads +y, CW -y
     bank = 0.0
@@ -116,8 +126,7 @@ def settled_circle(aim_m: float, tas_mps: float, wind_mps: float, direction: int
         vx, vy = V * math.cos(psi) + wind_mps, V * math.sin(psi)
         a, _ = l1_loiter(x, y, vx, vy, 0.0, 0.0, aim_m, direction, period_s, damping)
         cmd = max(-lim, min(lim, math.atan(a / G_MPS2)))
-        d = (cmd - bank) * dt_s / roll_tau_s if roll_tau_s > dt_s else cmd - bank
-        bank += max(-rate, min(rate, d))
+        bank = roll_step(bank, cmd, dt_s, roll_tau_s, max_roll_rate_dps)
         dpsi = -turn_efficiency * G_MPS2 * math.tan(bank) / V * dt_s
         pm = psi + 0.5 * dpsi
         psi += dpsi

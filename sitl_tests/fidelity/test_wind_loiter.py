@@ -20,6 +20,7 @@ import pytest
 from convoy_mav.control.circle import fit_circle
 from convoy_mav.formats.tlog import read_tlog
 from convoy_mav.geo import geodetic2enu
+from convoy_mav.missions.timeline import command_center
 from convoy_mav.planner.loiter import loiter_model
 from convoy_mav.planner.wind import wind_vector_mps
 
@@ -54,11 +55,11 @@ def _model(plan, ac):
 
 
 def _offset_enu(plan, model, radius_cmd_m, clockwise):
-    we, wn = wind_vector_mps(plan["scenario"]["wind"]["speed_mps"], plan["scenario"]["wind"]["from_deg"])
-    w = math.hypot(we, wn)
-    along, across = model.center_offset_m(radius_cmd_m, clockwise=clockwise)
-    ux, uy = we / w, wn / w
-    return along * ux - across * uy, along * uy + across * ux
+    """Where the model puts the flown centre from the commanded one (ENU metres): the opposite of
+    how far the missions move the command back (timeline.command_center)."""
+    wind = wind_vector_mps(plan["scenario"]["wind"]["speed_mps"], plan["scenario"]["wind"]["from_deg"])
+    ce, cn = command_center((0.0, 0.0), model, radius_cmd_m, -1 if clockwise else 1, wind)
+    return -ce, -cn
 
 
 def test_sitl_circle_lies_off_its_commanded_centre_where_the_model_says():
