@@ -64,12 +64,14 @@ class AirframeLimits:
     roll_tau_s: float = 0.5             # closed-loop roll time constant (ArduPlane RLL2SRV_TCONST)
     climb_max_mps: float = 10.0         # at full throttle (ArduPlane SITL's take-off climb)
     sink_max_mps: float = 10.0
-    vert_accel_mps2: float = 3.0
+    vert_accel_mps2: float = 5.0         # SITL levels off its 10 m/s take-off climb within 10 m
     rotate_accel_mps2: float = 20.0     # take-off rotation: SITL's climb rate 1 -> 10 m/s in 0.4 s
     accel_mps2: float = 2.0             # airspeed change limit in flight
     speed_tau_s: float = 4.0            # in flight, airspeed approaches its target first-order, and
     speed_up_mps2: float = 1.0          # speeds up at most this fast: SITL's TECS took 8-10 s for
                                         # DO_CHANGE_SPEED steps of 4-8 m/s (sitl_tests/data/arduplane)
+    speed_tau_climb_s: float = 12.0     # while climbing: SITL's TECS kept +1 m/s over its target for
+                                        # 15 s in the climb after the take-off (single-field0)
     ground_accel_mps2: float = 7.0      # take-off roll at full throttle (SITL: 0-15 m/s in 2 s)
     turn_efficiency: float = 0.748      # k above; 1.0 = coordinated turn
     air_temp_c: float = 30.0            # simulated air temperature (SITL-like)
@@ -152,8 +154,9 @@ def advance(s: DubinsState, lim: AirframeLimits, dt_s: float, *, bank_cmd_rad: f
     dv = eas_cmd_mps - s.eas_mps
     step = (lim.accel_mps2 if s.airborne else lim.ground_accel_mps2) * dt_s
     if s.airborne and tecs_paced:
-        if lim.speed_tau_s > dt_s:
-            dv *= dt_s / lim.speed_tau_s
+        tau = lim.speed_tau_climb_s if s.climb_mps > 0.3 else lim.speed_tau_s
+        if tau > dt_s:
+            dv *= dt_s / tau
         if dv > lim.speed_up_mps2 * dt_s:
             dv = lim.speed_up_mps2 * dt_s
     s.eas_mps += step if dv > step else (-step if dv < -step else dv)

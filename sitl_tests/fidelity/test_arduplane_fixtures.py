@@ -30,13 +30,16 @@ MAV_CMD_DO_SET_MODE = 176
 # around them (GLOBAL_POSITION_INT at 5 Hz), so +-0.2 s is measurement alone.
 TAKEOFF_TOL_S = 0.5           # take-off complete (item 2 reached: see sim.aircraft)
 ROLL_START_TOL_S = 0.5        # take-off roll begins after the AUTO acknowledgement
-STAGING_ARRIVE_TOL_S = 1.0    # arrival at the staging loiter (the waypoint before it reached); measured <= 0.7
-# staging loiter left (LOITER_TURNS reached); measured <= 0.88 s (2,500 m field). It was 1.28 s
+# arrival at the staging loiter (the waypoint before it reached); measured <= 0.6 s. It was
+# 0.4-0.9 s, the fake always late, while the fake shed its take-off overspeed in 4 s where SITL's
+# TECS keeps ~1 m/s of it through 15 s of climb (kinematics speed_tau_climb_s)
+STAGING_ARRIVE_TOL_S = 1.0
+# staging loiter left (LOITER_TURNS reached); measured <= 0.6 s. It was 1.28 s at 2,500 m
 # there while the fake's turn efficiency did not fall with the airspeed: its staging circle
 # was 2 m wider than SITL's at 28.5 m/s, its lap 1 % longer (planner.loiter.turn_efficiency_at)
 STAGING_EXIT_TOL_S = 1.25
-JOIN_TOL_S = 1.0              # join waypoint reached; measured <= 0.8 s
-FIRST_ENTRY_TOL_S = 1.0       # first time inside the convoy disk; measured <= 0.8 s
+JOIN_TOL_S = 1.0              # join waypoint reached; measured <= 0.46 s (0.6-1.0 s before the climb pace)
+FIRST_ENTRY_TOL_S = 1.0       # first time inside the convoy disk; measured <= 0.4 s (was <= 1.0 s)
 # flown radius of the protection loiter; measured <= 0.07 m (2.1 m at 2,500 m before the above)
 RADIUS_TOL_M = {"default-common": 0.5, "single-field0": 0.5, "single-field1500": 0.5, "single-field2500": 0.5}
 

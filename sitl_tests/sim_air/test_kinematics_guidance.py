@@ -61,15 +61,20 @@ def test_airspeed_follows_tecs_pace_first_order_and_rate_capped():
     at speed_up_mps2 (SITL's DO_CHANGE_SPEED steps, sitl_tests/fidelity); unpaced, the acceleration limit alone."""
     lim = AirframeLimits()
 
-    def after(eas0, target, seconds, paced=True):
+    def after(eas0, target, seconds, paced=True, climb_mps=0.0):
         s = DubinsState(eas_mps=eas0, tas_mps=eas0, airborne=True)
+        s.climb_mps = climb_mps
         for _ in range(int(round(seconds / 0.02))):
-            advance(s, lim, 0.02, bank_cmd_rad=0.0, climb_cmd_mps=0.0, eas_cmd_mps=target, eas2tas=1.0,
+            advance(s, lim, 0.02, bank_cmd_rad=0.0, climb_cmd_mps=climb_mps, eas_cmd_mps=target, eas2tas=1.0,
                     wind_east_mps=0.0, wind_north_mps=0.0, tecs_paced=paced)
         return s.eas_mps
 
     down = after(22.0, 18.0, lim.speed_tau_s)
     assert down == pytest.approx(22.0 - 4.0 * (1 - math.exp(-1.0)), abs=0.05)     # 63 % in one tau
+    # climbing, TECS sheds an excess far more slowly (SITL's climb after the take-off)
+    assert lim.speed_tau_climb_s > 2 * lim.speed_tau_s
+    climbing = after(22.0, 18.0, lim.speed_tau_climb_s, climb_mps=1.0)
+    assert climbing == pytest.approx(22.0 - 4.0 * (1 - math.exp(-1.0)), abs=0.05)
     assert after(18.0, 26.0, 3.0) == pytest.approx(18.0 + 3.0 * lim.speed_up_mps2, abs=0.05)
     assert after(18.0, 26.0, 3.0, paced=False) == pytest.approx(18.0 + 3.0 * lim.accel_mps2, abs=0.05)
 
@@ -77,7 +82,8 @@ def test_airspeed_follows_tecs_pace_first_order_and_rate_capped():
 def test_bank_rate_and_climb_and_speed_limits():
     # speed_tau_s 0 and a high speed_up_mps2: the airframe's acceleration limit alone
     lim = AirframeLimits(max_roll_rate_dps=30.0, roll_tau_s=0.01, climb_max_mps=4.0,
-                         vert_accel_mps2=100.0, accel_mps2=1.5, speed_tau_s=0.0, speed_up_mps2=10.0)
+                         vert_accel_mps2=100.0, accel_mps2=1.5, speed_tau_s=0.0, speed_tau_climb_s=0.0,
+                         speed_up_mps2=10.0)
     s = DubinsState(eas_mps=20.0, tas_mps=20.0, airborne=True)
     for _ in range(25):                                     # 0.5 s
         advance(s, lim, 0.02, bank_cmd_rad=math.radians(60), climb_cmd_mps=20.0,
