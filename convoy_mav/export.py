@@ -19,7 +19,7 @@ from convoy_mav.errors import FormatError
 from convoy_mav.fileio import atomic_replace_dir, atomic_write_bytes, atomic_write_text
 from convoy_mav.formats import geojson, kml, qgc_plan, waypoints
 from convoy_mav.formats.geojson import Feature
-from convoy_mav.geo import enu2geodetic
+from convoy_mav.geo import earth_of, enu2geodetic
 from convoy_mav.missions.build import Fleet, build_missions, schedule
 from convoy_mav.missions.items import MissionItem
 
@@ -27,7 +27,8 @@ __all__ = ["write_plan_dir", "read_plan_dir", "plan_document", "map_features", "
 
 
 def _ll(plan, e_m: float, n_m: float) -> tuple[float, float]:
-    lat, lon, _ = enu2geodetic(e_m, n_m, 0.0, plan.convoy_lat_deg, plan.convoy_lon_deg, plan.convoy_alt_amsl_m)
+    lat, lon, _ = enu2geodetic(e_m, n_m, 0.0, plan.convoy_lat_deg, plan.convoy_lon_deg, plan.convoy_alt_amsl_m,
+                               earth=earth_of(plan))
     return lat, lon
 
 

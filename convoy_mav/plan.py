@@ -135,6 +135,7 @@ class Plan:
     navl1_lim_bank_deg: float = 0.0       # the vehicle parameters the model used
     navl1_period_s: float = 15.0
     sitl_pitot: bool = False
+    sitl_earth: bool = False              # laid out on ArduPilot SITL's sphere (geo "ardupilot")
     roll_limit_deg: float = 45.0          # ROLL_LIMIT_DEG, RLL2SRV_TCONST: where a loiter lies in wind
     roll_time_constant_s: float = 0.5
     loiter_note: str = ""                 # commanded vs expected-flown radius, said in `plan`
@@ -279,8 +280,9 @@ def make_plan(sc: Scenario) -> Plan:
         r_min = max(r_min or 0.0, floor)
 
     # Where the circle centre sits, seen from the convoy (ENU angle gamma).
+    earth = "ardupilot" if au.sitl_earth else "wgs84"
     lau_e, lau_n, _ = geo.geodetic2enu(sc.launch.lat_deg, sc.launch.lon_deg, sc.launch.alt_amsl_m,
-                                       sc.convoy.lat_deg, sc.convoy.lon_deg, sc.convoy.ground_alt_m)
+                                       sc.convoy.lat_deg, sc.convoy.lon_deg, sc.convoy.ground_alt_m, earth=earth)
     if pl.center_bearing_deg is not None:
         gamma = theta_from_compass_deg(pl.center_bearing_deg)
     elif wi.speed_mps > 0:
@@ -374,8 +376,8 @@ def make_plan(sc: Scenario) -> Plan:
     lat0, lon0, h0 = sc.convoy.lat_deg, sc.convoy.lon_deg, sc.convoy.ground_alt_m
     planes = []
     for s, sysid in zip(pc.slots, ac.sysids):
-        clat, clon, _ = geo.enu2geodetic(s.center_e_m, s.center_n_m, 0.0, lat0, lon0, h0)
-        elat, elon, _ = geo.enu2geodetic(s.entry_e_m, s.entry_n_m, 0.0, lat0, lon0, h0)
+        clat, clon, _ = geo.enu2geodetic(s.center_e_m, s.center_n_m, 0.0, lat0, lon0, h0, earth=earth)
+        elat, elon, _ = geo.enu2geodetic(s.entry_e_m, s.entry_n_m, 0.0, lat0, lon0, h0, earth=earth)
         amsl = h0 + ac.altitude_m + s.layer * pl.layer_spacing_m
         rel = amsl - sc.launch.alt_amsl_m
         mod = loiter_model_for(sc, amsl)
@@ -418,7 +420,7 @@ def make_plan(sc: Scenario) -> Plan:
         radius_compensated=au.compensate_radius, radius_target_offset_m=offset, radius_uncertainty_m=u,
         loiter_eas2tas=model0.eas2tas, loiter_tas_mps=model0.tas_mps,
         navl1_lim_bank_deg=au.navl1_lim_bank_deg, navl1_period_s=au.navl1_period_s, sitl_pitot=au.sitl_pitot,
-        roll_limit_deg=au.roll_limit_deg, roll_time_constant_s=au.roll_time_constant_s,
+        sitl_earth=au.sitl_earth, roll_limit_deg=au.roll_limit_deg, roll_time_constant_s=au.roll_time_constant_s,
         loiter_note=note)
 
 

@@ -91,6 +91,9 @@ class AutopilotSpec:
     radius_uncertainty_m: float = 3.0    # flown-radius model error allowed for (metres)
     speed_uncertainty: float = 0.08      # true-airspeed error allowed for (fraction)
     sitl_pitot: bool = False             # ArduPilot SITL's pitot artifact (TAS = EAS * EAS2TAS^2)
+    # ArduPilot SITL's world is ArduPilot's flat sphere, not WGS-84 (convoy_mav.geo): lay the
+    # missions out on it so that the SITL flies the plan's metres
+    sitl_earth: bool = False
     # ArduPlane ROLL_LIMIT_DEG: the bank of the turn toward the staging circle after take-off,
     # which the missions' timeline flies (firmware default 45; ArduPilot SITL's plane.parm 65)
     roll_limit_deg: float = 45.0
@@ -148,7 +151,7 @@ _SCHEMA = {
              "center_bearing_deg", "flown_radius_error_m"},
     "launch": {"lat_deg", "lon_deg", "alt_amsl_m", "heading_deg"},
     "autopilot": {"navl1_lim_bank_deg", "navl1_period_s", "compensate_radius", "radius_uncertainty_m",
-                  "speed_uncertainty", "sitl_pitot", "roll_limit_deg",
+                  "speed_uncertainty", "sitl_pitot", "sitl_earth", "roll_limit_deg",
                   "roll_time_constant_s"},
 }
 
@@ -388,6 +391,7 @@ def parse_scenario(data: dict, source: str = "<dict>") -> Scenario:
         radius_uncertainty_m=au.number("radius_uncertainty_m", 3.0, lo=0, hi=100, what=" (metres)"),
         speed_uncertainty=au.number("speed_uncertainty", 0.08, lo=0, hi=0.5, what=" (fraction of the airspeed)"),
         sitl_pitot=au.boolean("sitl_pitot", False),
+        sitl_earth=au.boolean("sitl_earth", False),
         roll_limit_deg=au.number("roll_limit_deg", 45.0, lo=5, hi=89, what=" (degrees)"),
         roll_time_constant_s=au.number("roll_time_constant_s", 0.5, lo=0.05, hi=2, what=" (seconds)"),
     )

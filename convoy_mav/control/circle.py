@@ -134,8 +134,8 @@ class CircleWindow:
     Fitting costs a least-squares solve, so `measure` refits at most every `refit_s`."""
 
     def __init__(self, center_lat_deg: float, center_lon_deg: float, *, settle_s: float, keep_s: float,
-                 refit_s: float):
-        self.lat0, self.lon0 = center_lat_deg, center_lon_deg
+                 refit_s: float, earth: str = "wgs84"):
+        self.lat0, self.lon0, self.earth = center_lat_deg, center_lon_deg, earth
         self.settle_s, self.keep_s, self.refit_s = settle_s, keep_s, refit_s
         self._pts: deque[tuple[float, float, float]] = deque()
         self.joined_s: float | None = None
@@ -145,7 +145,7 @@ class CircleWindow:
 
     def add(self, t_s: float, lat_deg: float, lon_deg: float, on_item: bool) -> tuple[float, float]:
         """A position sample (s after T0). Returns it in ENU metres about the planned centre."""
-        e, n, _ = geodetic2enu(lat_deg, lon_deg, 0.0, self.lat0, self.lon0, 0.0)
+        e, n, _ = geodetic2enu(lat_deg, lon_deg, 0.0, self.lat0, self.lon0, 0.0, earth=self.earth)
         self.last_en = (e, n)
         if not on_item:
             self.joined_s = None

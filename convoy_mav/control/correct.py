@@ -172,7 +172,8 @@ def decide(fit: FlownCircle, *, planned_radius_m: float, item: MissionItem, auto
     return Correction(old, new, de, dn, "; ".join(why))
 
 
-def corrected_item(item: MissionItem, c: Correction, autopilot: str, alt_ref_m: float = 0.0) -> MissionItem:
+def corrected_item(item: MissionItem, c: Correction, autopilot: str, alt_ref_m: float = 0.0, *,
+                   earth: str = "wgs84") -> MissionItem:
     """The loiter item rewritten for `c` (radius sign, i.e. direction, kept)."""
     k = radius_param(item, autopilot)
     out = item
@@ -181,7 +182,7 @@ def corrected_item(item: MissionItem, c: Correction, autopilot: str, alt_ref_m: 
         out = replace(out, **{f"param{k}": math.copysign(c.new_radius_m, old if old else 1.0)})
     if c.shifts_center:
         lat, lon, _ = enu2geodetic(c.center_shift_east_m, c.center_shift_north_m, 0.0,
-                                   item.lat_deg, item.lon_deg, alt_ref_m)
+                                   item.lat_deg, item.lon_deg, alt_ref_m, earth=earth)
         out = replace(out, x=int(round(lat * 1e7)), y=int(round(lon * 1e7)))
     return out
 

@@ -175,7 +175,7 @@ class _Circle:
         self.items = list(am.items)
         self.seq = circle_item(self.items, a)
         self.window = CircleWindow(a.center_lat_deg, a.center_lon_deg, settle_s=lap_s / 16.0,
-                                   keep_s=1.5 * lap_s, refit_s=lap_s / 24.0)
+                                   keep_s=1.5 * lap_s, refit_s=lap_s / 24.0, earth=a.earth)
         self.recent_s = lap_s / 6.0         # the newest stretch tried alone (RECOGNISE_ARC_RAD+)
         self.relation = RadiusRelation()
         self.left = max_corrections
@@ -198,7 +198,7 @@ def _rewrite_loiter(client: MissionClient, pm: PlanMissions, am: AircraftMission
     """Rewrite the circle's loiter item on the vehicle (upload, read back, compare; the old
     mission restored on failure) and restart it. '' on success, else what failed."""
     items = list(c.items)
-    items[c.seq] = corrected_item(items[c.seq], corr, c.a.autopilot)
+    items[c.seq] = corrected_item(items[c.seq], corr, c.a.autopilot, earth=c.a.earth)
     upload, restart = rewrite_upload(items, c.seq, c.a.autopilot)
     out = VehicleOutcome(am.name, client.sysid)
     _run_vehicle_steps(replace(am, items=tuple(upload)), client, pm, out, 3, lambda *_: None,

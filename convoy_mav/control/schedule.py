@@ -13,7 +13,7 @@ import math
 from dataclasses import dataclass
 
 from convoy_mav.errors import LinkError
-from convoy_mav.geo import geodetic2enu
+from convoy_mav.geo import earth_of, geodetic2enu
 
 TWO_PI = 2.0 * math.pi
 
@@ -46,6 +46,7 @@ class AircraftTiming:
     anchor_rad: float | None = None    # ... at this angle about the centre
     circle_seq: int | None = None      # mission item of the protection-circle loiter (timeline)
     lap_flown_s: float | None = None   # timeline: lap of the circle the autopilot will fly
+    earth: str = "wgs84"               # the plan's geodesy (geo.earth_of): how lat/lon map to metres
 
 
 @dataclass(frozen=True)
@@ -67,7 +68,7 @@ def _need(d: dict, key: str, where: str):
     return d[key]
 
 
-def _timeline_anchor(ac: dict) -> dict:
+def _timeline_anchor(ac: dict, earth: str) -> dict:
     """First entry (time, angle), flown lap and circle item from the aircraft's mission timeline."""
     timeline = ac.get("timeline") or {}
     circle = [it["seq"] for it in timeline.get("items") or [] if it.get("role") == "circle"]
@@ -76,7 +77,7 @@ def _timeline_anchor(ac: dict) -> dict:
     if len(entries) < 2 or ac.get("entry_lat_deg") is None:
         return out
     e, n, _ = geodetic2enu(float(ac["entry_lat_deg"]), float(ac["entry_lon_deg"]), 0.0,
-                           float(ac["center_lat_deg"]), float(ac["center_lon_deg"]), 0.0)
+                           float(ac["center_lat_deg"]), float(ac["center_lon_deg"]), 0.0, earth=earth)
     return out | {"anchor_t_s": float(entries[0]), "anchor_rad": math.atan2(n, e) % TWO_PI,
                   "lap_flown_s": float(entries[1]) - float(entries[0])}
 
@@ -106,7 +107,7 @@ def timing_from_plan(plan: dict, mapping: dict[str, int]) -> FleetTiming:
             first_entry_s=float(r["first_entry_s"]) if r.get("first_entry_s") is not None else None,
             airspeed_min_mps=float(ac.get("airspeed_min_mps") or sc_ac.get("min_airspeed_mps") or 0.9 * v),
             airspeed_max_mps=float(ac.get("airspeed_max_mps") or sc_ac.get("max_airspeed_mps") or 1.1 * v),
-            **_timeline_anchor(ac)))
+            earth=earth_of(plan), **_timeline_anchor(ac, earth_of(plan))))
     if not out:
         raise LinkError("plan.json: aircraft list is empty")
     lap_s = float(_need(plan, "lap_s", "plan"))

@@ -16,6 +16,7 @@ import numpy as np
 from convoy_mav.dryrun.coverage import measure_coverage
 from convoy_mav.dryrun.track import circle_stats
 from convoy_mav.fileio import atomic_write_bytes, atomic_write_text
+from convoy_mav.geo import earth_of
 
 # A plan that claims continuous coverage passes when the measured window is at least this
 # covered: one telemetry sample period of rounding at the edges of a pass, nothing more.
@@ -92,7 +93,7 @@ def analyse(plan_doc: dict, *, upload, start, tracks: dict, window: tuple[float,
             fails.append(f"{s.name}: no position telemetry received")
             continue
         t = _plan_time(tr, epoch_s, s.t0_vehicle_s)
-        e, n = tr.enu_m(conv_lat, conv_lon)
+        e, n = tr.enu_m(conv_lat, conv_lon, earth=earth_of(plan_doc))
         enu_tracks[s.name] = (t, e, n)
         k = (t >= t_from) & (t <= t_to)
         row["samples_in_window"] = int(k.sum())

@@ -157,21 +157,22 @@ def _fleet_shape(plan_doc: dict) -> tuple[str, list[int]]:
 
 def scenario_with_vehicle_facts(scenario, facts: dict):
     """The scenario with the loiter-deciding values the vehicles reported (link.vehicle_params):
-    NAVL1_LIM_BANK, NAVL1_PERIOD, ROLL_LIMIT_DEG, RLL2SRV_TCONST, SITL pitot, home altitude. The
+    NAVL1_LIM_BANK, NAVL1_PERIOD, ROLL_LIMIT_DEG, RLL2SRV_TCONST, SITL pitot and earth, home altitude. The
     vehicles must agree."""
     import dataclasses
 
     vals = [f for f in facts.values() if f.autopilot == "ardupilot"]
     if not vals:
         return scenario
-    for key in ("navl1_lim_bank_deg", "navl1_period_s", "sitl_pitot", "roll_limit_deg", "roll_tau_s"):
+    for key in ("navl1_lim_bank_deg", "navl1_period_s", "sitl_pitot", "sitl_earth", "roll_limit_deg", "roll_tau_s"):
         seen = {getattr(f, key) for f in vals}
         if len(seen) > 1:
             raise PlanError(f"vehicles disagree on {key}: {sorted(map(str, seen))}; one plan needs one value "
                             "(set the parameter alike on every aircraft)")
     f0 = vals[0]
     au = dataclasses.replace(scenario.autopilot, navl1_lim_bank_deg=f0.navl1_lim_bank_deg,
-                             navl1_period_s=f0.navl1_period_s, sitl_pitot=f0.sitl_pitot)
+                             navl1_period_s=f0.navl1_period_s, sitl_pitot=f0.sitl_pitot,
+                             sitl_earth=f0.sitl_earth)
     # firmware without them (None) leaves the scenario's values
     if f0.roll_limit_deg is not None:
         au = dataclasses.replace(au, roll_limit_deg=f0.roll_limit_deg)

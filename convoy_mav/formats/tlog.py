@@ -73,13 +73,13 @@ class Track:
                      home_alt_amsl_m=self.home_alt_amsl_m, target_time_s=self.target_time_s,
                      target_lat_deg=self.target_lat_deg, target_lon_deg=self.target_lon_deg)
 
-    def enu_m(self, lat0_deg: float, lon0_deg: float) -> tuple[np.ndarray, np.ndarray]:
-        """(east_m, north_m) of every sample relative to a reference point (through geo)."""
+    def enu_m(self, lat0_deg: float, lon0_deg: float, *, earth: str = "wgs84") -> tuple[np.ndarray, np.ndarray]:
+        """(east_m, north_m) of every sample relative to a reference point, on `earth` (geo)."""
         east = np.empty(len(self.time_s))
         north = np.empty(len(self.time_s))
         for i, (la, lo) in enumerate(zip(self.lat_deg, self.lon_deg)):
             east[i], north[i], _u = geo.geodetic2enu(float(la), float(lo), 0.0,
-                                                     lat0_deg, lon0_deg, 0.0)
+                                                     lat0_deg, lon0_deg, 0.0, earth=earth)
         return east, north
 
 

@@ -29,9 +29,10 @@ SPEED_STEPS_MPS = (18.0, 26.0, 22.0)     # DO_CHANGE_SPEED airspeeds, one every 
 SPEED_STEP_S = 60.0                      # vehicle seconds
 
 
-def trim_tlog(src: Path, dst: Path, types=KEEP_TYPES, sysids: tuple[int, ...] | None = None) -> int:
-    """Copy the records of `types` (from `sysids` only, if given) from one .tlog to another
-    (pymavlink reads, TlogWriter writes)."""
+def trim_tlog(src: Path, dst: Path, types=KEEP_TYPES, sysids: tuple[int, ...] | None = None,
+              until_s: float | None = None) -> int:
+    """Copy the records of `types` (from `sysids` only, if given; stamped before `until_s`, tlog
+    seconds, if given) from one .tlog to another (pymavlink reads, TlogWriter writes)."""
     from pymavlink import mavutil
 
     from convoy_mav.formats.tlog import TlogWriter
@@ -45,6 +46,8 @@ def trim_tlog(src: Path, dst: Path, types=KEEP_TYPES, sysids: tuple[int, ...] | 
                 if m is None:
                     break
                 if sysids is not None and m.get_srcSystem() not in sysids:
+                    continue
+                if until_s is not None and m._timestamp >= until_s:
                     continue
                 w.write(m.get_msgbuf(), int(round(m._timestamp * 1e6)))
                 n += 1

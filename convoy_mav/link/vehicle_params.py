@@ -6,8 +6,9 @@ settles), ROLL_LIMIT_DEG and RLL2SRV_TCONST (where the circle lies in wind, plan
 the firmware has them), and the home altitude above sea level (EAS2TAS comes from the barometer
 plus the EKF origin's field elevation). ArduPilot's SITL is recognised by its SIM_SPEEDUP parameter: its
 simulated pitot divides by EAS2TAS twice (SIM_Aircraft::update_eas_airspeed and
-SITL_State::_update_airspeed), so its aircraft fly EAS * EAS2TAS^2; the project's fake vehicles
-say the same with SIM_PITOT_SITL. PX4 flies the commanded circle; nothing is read.
+SITL_State::_update_airspeed), so its aircraft fly EAS * EAS2TAS^2, and its world is ArduPilot's
+flat sphere, not WGS-84 (geo "ardupilot"); the project's fake vehicles say the same with
+SIM_PITOT_SITL and SIM_EARTH_SITL. PX4 flies the commanded circle; nothing is read.
 """
 
 from __future__ import annotations
@@ -31,12 +32,13 @@ class LoiterFacts:
     sitl_pitot: bool
     roll_limit_deg: float | None = None
     roll_tau_s: float | None = None
+    sitl_earth: bool = False        # ArduPilot SITL: its world is ArduPilot's flat sphere (geo)
 
     def as_dict(self) -> dict:
         return {"sysid": self.sysid, "autopilot": self.autopilot, "NAVL1_LIM_BANK": self.navl1_lim_bank_deg,
                 "NAVL1_PERIOD": self.navl1_period_s, "ROLL_LIMIT_DEG": self.roll_limit_deg,
                 "RLL2SRV_TCONST": self.roll_tau_s, "home_alt_amsl_m": self.home_alt_amsl_m,
-                "sitl_pitot": self.sitl_pitot}
+                "sitl_pitot": self.sitl_pitot, "sitl_earth": self.sitl_earth}
 
 
 def read_params(link, sysid: int, compid: int, names: tuple[str, ...], *, timeout_s: float = 5.0,
@@ -83,19 +85,20 @@ def loiter_facts(name: str, link, sysid: int, compid: int, autopilot: str, *,
     return facts_from(name, sysid, autopilot, p, home_alt)
 
 
-OPTIONAL_PARAMS = ("SIM_SPEEDUP", "SIM_PITOT_SITL", "ROLL_LIMIT_DEG", "RLL2SRV_TCONST")
+OPTIONAL_PARAMS = ("SIM_SPEEDUP", "SIM_PITOT_SITL", "SIM_EARTH_SITL", "ROLL_LIMIT_DEG", "RLL2SRV_TCONST")
 
 
 def facts_from(name: str, sysid: int, autopilot: str, p: dict, home_alt: float | None) -> LoiterFacts:
     """LoiterFacts from read parameters (ARDUPILOT_PARAMS + OPTIONAL_PARAMS)."""
     if autopilot != "ardupilot":
         return LoiterFacts(name, sysid, autopilot, None, None, home_alt, False)
-    if p.get("SIM_PITOT_SITL") is not None:
-        sitl = bool(p["SIM_PITOT_SITL"])          # the project's fake vehicle says which it is
-    else:
-        sitl = p.get("SIM_SPEEDUP") is not None   # ArduPilot's own SITL
+    own_sitl = p.get("SIM_SPEEDUP") is not None and p.get("SIM_PITOT_SITL") is None   # ArduPilot's own SITL
+    # the project's fake vehicle says which artifacts it reproduces; ArduPilot's SITL has both
+    sitl = bool(p["SIM_PITOT_SITL"]) if p.get("SIM_PITOT_SITL") is not None else own_sitl
+    earth = bool(p["SIM_EARTH_SITL"]) if p.get("SIM_EARTH_SITL") is not None else own_sitl
     return LoiterFacts(name, sysid, autopilot, p["NAVL1_LIM_BANK"], p["NAVL1_PERIOD"], home_alt, sitl,
-                       roll_limit_deg=p.get("ROLL_LIMIT_DEG"), roll_tau_s=p.get("RLL2SRV_TCONST"))
+                       roll_limit_deg=p.get("ROLL_LIMIT_DEG"), roll_tau_s=p.get("RLL2SRV_TCONST"),
+                       sitl_earth=earth)
 
 
 OFFER = ("plan again with the vehicle's values in the scenario ([autopilot] / launch.alt_amsl_m), or "
@@ -123,4 +126,9 @@ def mismatches(plan_doc: dict, facts: LoiterFacts, *, alt_tol_m: float = 10.0) -
     if sp is not None and bool(sp) != facts.sitl_pitot:
         out.append(f"the vehicle is {'an ArduPilot SITL (pitot artifact)' if facts.sitl_pitot else 'not an ArduPilot SITL'}, "
                    f"the plan assumed the opposite (scenario [autopilot] sitl_pitot)")
+    se = plan_doc.get("sitl_earth")
+    if se is not None and bool(se) != facts.sitl_earth:
+        world = "in ArduPilot SITL's spherical world" if facts.sitl_earth else "on the real (WGS-84) earth"
+        laid = "on ArduPilot SITL's sphere" if se else "on WGS-84"
+        out.append(f"the vehicle flies {world}, the plan was laid out {laid} (scenario [autopilot] sitl_earth)")
     return out

@@ -21,7 +21,7 @@ import math
 from dataclasses import dataclass, replace
 
 from convoy_mav.errors import MissionError
-from convoy_mav.geo import geodetic2enu
+from convoy_mav.geo import earth_of, geodetic2enu
 from convoy_mav.missions import timeline as tl
 from convoy_mav.missions.items import MissionItem
 from convoy_mav.planner.loiter import LoiterModel, eas2tas_isa, loiter_model
@@ -141,7 +141,7 @@ def options_from_plan(plan, *, air_temp_c: float | None = None, **overrides) -> 
 
 def _launch_enu(plan) -> tuple[float, float]:
     e, n, _u = geodetic2enu(plan.launch_lat_deg, plan.launch_lon_deg, plan.launch_alt_amsl_m,
-                            plan.convoy_lat_deg, plan.convoy_lon_deg, plan.convoy_alt_amsl_m)
+                            plan.convoy_lat_deg, plan.convoy_lon_deg, plan.convoy_alt_amsl_m, earth=earth_of(plan))
     return e, n
 
 

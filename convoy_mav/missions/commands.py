@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from convoy_mav.geo import enu2geodetic
+from convoy_mav.geo import earth_of, enu2geodetic
 from convoy_mav.missions.items import deg_to_e7
 
 NAV_WAYPOINT = 16
@@ -28,7 +28,8 @@ def command_name(command: int) -> str:
 
 def enu_to_e7(plan, e_m: float, n_m: float) -> tuple[int, int]:
     """Local ENU (about the convoy) -> (lat*1e7, lon*1e7) through convoy_mav.geo."""
-    lat, lon, _ = enu2geodetic(e_m, n_m, 0.0, plan.convoy_lat_deg, plan.convoy_lon_deg, plan.convoy_alt_amsl_m)
+    lat, lon, _ = enu2geodetic(e_m, n_m, 0.0, plan.convoy_lat_deg, plan.convoy_lon_deg, plan.convoy_alt_amsl_m,
+                               earth=earth_of(plan))
     return deg_to_e7(lat), deg_to_e7(lon)
 
 

@@ -100,6 +100,7 @@ ARDUPILOT_DEFAULTS: dict[str, float] = {
                                   # SITL's does (planner.loiter.turn_efficiency_at); 0: constant
     "SIM_AIR_TEMP_C": 30.0,       # simulated air temperature (SITL's)
     "SIM_PITOT_SITL": 0.0,        # 1: ArduPilot SITL's pitot artifact (see _nav_tick); 0: real physics
+    "SIM_EARTH_SITL": 0.0,        # 1: the world is ArduPilot SITL's flat sphere (geo "ardupilot"); 0: WGS-84
     "SIM_ARSPD_ERR": 0.0,         # airspeed calibration error: true airspeed flown = expected * (1 + this)
     "SIM_TKOFF_ROLL_DELAY_S": 0.8,   # SITL: the take-off roll begins 0.8 s after AUTO is acknowledged
     "SIM_TKOFF_SPEED_RATIO": 1.22,   # SITL's full-throttle climb-out reaches 26.5-27.4 m/s EAS for 22
@@ -201,18 +202,20 @@ class LocalGeodetic:
     or for heights, geo itself is used.
     """
 
-    __slots__ = ("lat0_deg", "lon0_deg", "alt0_m", "span_m", "_clat", "_clon")
+    __slots__ = ("lat0_deg", "lon0_deg", "alt0_m", "span_m", "earth", "_clat", "_clon")
 
-    def __init__(self, lat0_deg: float, lon0_deg: float, alt0_m: float, span_m: float = 20000.0):
+    def __init__(self, lat0_deg: float, lon0_deg: float, alt0_m: float, span_m: float = 20000.0,
+                 earth: str = "wgs84"):
         import numpy as np     # only at construction
 
         self.lat0_deg, self.lon0_deg, self.alt0_m, self.span_m = lat0_deg, lon0_deg, alt0_m, span_m
+        self.earth = earth
         g = np.linspace(-1.0, 1.0, 9)
         rows, lats, lons = [], [], []
         for u in g:
             for v in g:
                 lat, lon, _a = geo.enu2geodetic(u * span_m, v * span_m, 0.0, lat0_deg, lon0_deg,
-                                                alt0_m)
+                                                alt0_m, earth=earth)
                 rows.append(self._terms(u, v))
                 lats.append(lat - lat0_deg)
                 lons.append((lon - lon0_deg + 180.0) % 360.0 - 180.0)   # across the antimeridian
@@ -229,7 +232,7 @@ class LocalGeodetic:
     def latlon(self, east_m: float, north_m: float) -> tuple[float, float]:
         if abs(east_m) > self.span_m or abs(north_m) > self.span_m:
             lat, lon, _a = geo.enu2geodetic(east_m, north_m, 0.0, self.lat0_deg, self.lon0_deg,
-                                            self.alt0_m)
+                                            self.alt0_m, earth=self.earth)
             return lat, lon
         t = self._terms(east_m / self.span_m, north_m / self.span_m)
         a, b = self._clat, self._clon
@@ -321,7 +324,8 @@ class Aircraft:
         self._climb_cmd = 0.0
         self._events: list[Event] = []
         self._geo_cache_tick = -1
-        self._geodetic = LocalGeodetic(self.home_lat_deg, self.home_lon_deg, self.home_alt_amsl_m)
+        self._geodetic = LocalGeodetic(self.home_lat_deg, self.home_lon_deg, self.home_alt_amsl_m,
+                                       earth=self._earth())
         self._geo_cache = (self.home_lat_deg, self.home_lon_deg, self.home_alt_amsl_m)
         if start_airborne:
             self._enter_hold_here()
@@ -346,6 +350,9 @@ class Aircraft:
     def position_geodetic(self) -> tuple[float, float, float]:
         """(lat_deg, lon_deg, alt_amsl_m), converted once per physics tick (LocalGeodetic)."""
         if self._geo_cache_tick != self._ticks:
+            if self._geodetic.earth != self._earth():     # SIM_EARTH_SITL changed
+                self._geodetic = LocalGeodetic(self.home_lat_deg, self.home_lon_deg, self.home_alt_amsl_m,
+                                               earth=self._earth())
             s = self._s
             lat, lon = self._geodetic.latlon(s.east_m, s.north_m)
             self._geo_cache = (lat, lon, self.home_alt_amsl_m + s.up_m)
@@ -527,7 +534,7 @@ class Aircraft:
             if it.command < NAV_CMD_LIMIT and (it.x != 0 or it.y != 0):
                 e, n, _u = geo.geodetic2enu(it.x / 1e7, it.y / 1e7, self.home_alt_amsl_m,
                                             self.home_lat_deg, self.home_lon_deg,
-                                            self.home_alt_amsl_m)
+                                            self.home_alt_amsl_m, earth=self._earth())
                 self._enu.append((e, n, self._rel_alt(it)))
             else:
                 self._enu.append(None)
@@ -635,7 +642,7 @@ class Aircraft:
             e, n = self._s.east_m, self._s.north_m
         else:
             e, n, _u = geo.geodetic2enu(lat_deg, lon_deg, self.home_alt_amsl_m, self.home_lat_deg,
-                                        self.home_lon_deg, self.home_alt_amsl_m)
+                                        self.home_lon_deg, self.home_alt_amsl_m, earth=self._earth())
         self._set_mode("GUIDED", announce=False)
         r, d = self._default_radius()
         if radius_m > 0.0:
@@ -696,6 +703,11 @@ class Aircraft:
 
     def _eas2tas(self, rel_alt_m: float) -> float:
         return eas2tas_air(self.home_alt_amsl_m + rel_alt_m, self._limits.air_temp_c)
+
+    def _earth(self) -> str:
+        """The world's geodesy: ArduPilot SITL's sphere with SIM_EARTH_SITL (like with like with
+        SITL logs), else WGS-84, the real earth."""
+        return "ardupilot" if self._ap and self.params.get("SIM_EARTH_SITL", 0.0) else "wgs84"
 
     def _period(self) -> float:
         return self.params["NAVL1_PERIOD"] if self._ap else self.params["NPFG_PERIOD"]

@@ -8,6 +8,8 @@ Fake vehicles set up like ArduPilot's SITL (lab.arduplane.SITL_LIKE_PARAMS), at 
 
 from __future__ import annotations
 
+import json
+
 import pytest
 
 from convoy_mav.dryrun.run import DryRunOptions, run_dryrun
@@ -18,9 +20,13 @@ CELL = Cell(2500.0, 0.15, 0.0)
 FAST = dict(speedup=60.0, laps=2.5)
 
 
-def _run(tmp_path, name, *, compensate=True, start="common", **params):
+def _run(tmp_path, name, *, compensate=True, start="common", wgs84=False, **params):
     sc = tmp_path / f"{name}.toml"
-    sc.write_text(cell_toml(CELL, compensate=compensate))
+    text = cell_toml(CELL, compensate=compensate)
+    if wgs84:                     # a scenario written for real aircraft: laid out on WGS-84
+        assert "sitl_earth = true" in text
+        text = text.replace("sitl_earth = true", "sitl_earth = false")
+    sc.write_text(text)
     lines: list[str] = []
     rep = run_dryrun(sc, tmp_path / name, DryRunOptions(start=start, sim_params={**SITL_LIKE_PARAMS, **params}, **FAST),
                      log=lines.append)
@@ -40,17 +46,21 @@ def test_compensation_off_reports_the_shortfall_on_covers(tmp_path):
     assert any("flown radius" in f for f in off["failures"])
 
     # on, and the fake fleet's NAVL1_PERIOD is 17 (the firmware default) where the scenario says
-    # 15: the dry run reads the vehicles first, plans again with 17 and says so
-    on, lines = _run(tmp_path, "on", compensate=True, NAVL1_PERIOD=17.0)
+    # 15, and the scenario is laid out on WGS-84 where the fakes fly in ArduPilot SITL's sphere
+    # (SIM_EARTH_SITL): the dry run reads the vehicles first, plans again with theirs and says so
+    on, lines = _run(tmp_path, "on", compensate=True, wgs84=True, NAVL1_PERIOD=17.0)
     assert on["passed"], on["failures"]
     assert on["coverage"]["covered_fraction"] >= 0.999
     assert all(abs(r - R) <= 2.5 for r in _radii(on))
     cmd = {a["flown"]["commanded_radius_m"] for a in on["aircraft"]}
     assert len(cmd) == 1 and next(iter(cmd)) < 0.85 * R    # commanded ~R / 1.29
-    assert any("planned again with what the vehicles say" in ln and "NAVL1_PERIOD is 17" in ln for ln in lines), lines
+    assert any("planned again with what the vehicles say" in ln and "NAVL1_PERIOD is 17" in ln
+               and "spherical world" in ln for ln in lines), lines
     facts = on["flown"]["vehicle_params"]
     assert {f["NAVL1_PERIOD"] for f in facts.values()} == {17.0}
-    assert all(f["sitl_pitot"] for f in facts.values())
+    assert all(f["sitl_pitot"] and f["sitl_earth"] for f in facts.values())
+    plan = json.loads((tmp_path / "on" / "plan" / "plan.json").read_text())
+    assert plan["sitl_earth"] is True
 
 
 # +8 % only in CI (each dry run costs ~40 s of the 20-minute budget); -8 % behaves alike
