@@ -10,7 +10,10 @@ Two earths:
   (SIM_Aircraft::update_position: location.offset(position.x, position.y)), so the SITL's world
   is that sphere: at 35 deg S a north metre of WGS-84 is 1.0034 of the SITL's, an east metre
   0.9989. A real aircraft flies WGS-84 metres; planning a SITL flight in them leaves each straight
-  leg up to 0.34 % long or short by its direction (measured: sitl_tests/data/arduplane/geodesy).
+  leg up to 0.34 % long or short by its direction (measured on SITL:
+  sitl_tests/data/arduplane/geodesy-field1000). A real ArduPlane's legs take their WGS-84 time;
+  its loiters, held in the sphere's metres, are ellipses 0.33 % narrow north-south and 0.11 %
+  wide east-west (a lap 0.11 % short), which the plan does not model.
 """
 
 from __future__ import annotations
