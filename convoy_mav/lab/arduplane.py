@@ -28,8 +28,9 @@ BASE_PORT = 5760
 PORT_STRIDE = 10
 
 # What the fake ArduPlane needs to fly like the SITL, like with like: the SITL's own airspeed
-# and geodesy artifacts (sim.aircraft SIM_PITOT_SITL, SIM_EARTH_SITL), and the values Tools/autotest/models/plane.parm (the
-# SITL's defaults, ArduPilot 2025-07) sets where the fake's firmware defaults differ.
+# and geodesy artifacts (sim.aircraft SIM_PITOT_SITL, SIM_EARTH_SITL), and the values
+# Tools/autotest/models/plane.parm (the SITL's defaults, ArduPilot 2025-07) sets where the
+# fake's firmware defaults differ.
 SITL_LIKE_PARAMS: dict[str, float] = {
     "SIM_PITOT_SITL": 1.0,
     "SIM_EARTH_SITL": 1.0,        # its world: ArduPilot's flat sphere (SIM_Aircraft::update_position)

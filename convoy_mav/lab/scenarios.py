@@ -39,8 +39,8 @@ def scenario_toml(name: str, *, field_m: float, sensor_radius_m: float, count: i
                   description: str = "", compensate: bool = True) -> str:
     wind = f"\n[wind]\nspeed_mps = {wind_mps:g}\nfrom_deg = {wind_from_deg:g}\n" if wind_mps else ""
     # what ArduPilot's SITL is (plane.parm NAVL1_PERIOD 15, ROLL_LIMIT_DEG 65, RLL2SRV_TCONST
-    # 0.25; its pitot artifact and its spherical world), so that the dry run's read-back of the vehicles finds the plan's
-    # assumptions true and keeps this r
+    # 0.25; its pitot artifact and its spherical world), so that the dry run's read-back of the
+    # vehicles finds the plan's assumptions true and keeps this r
     autopilot = (f"\n[autopilot]\nnavl1_period_s = 15\nsitl_pitot = true\nsitl_earth = true\n"
                  f"roll_limit_deg = 65\n"
                  f"roll_time_constant_s = 0.25\n"

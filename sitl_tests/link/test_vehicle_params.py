@@ -1,5 +1,5 @@
 """`upload` checks what decides an ArduPlane's flown circle (NAVL1_LIM_BANK, NAVL1_PERIOD, field
-elevation, SITL) against what the plan assumed: a contradiction is refused before anything is
+elevation, SITL's pitot and world) against what the plan assumed: a contradiction is refused before anything is
 written, one line naming the parameter, both values and what to do; --no-param-check uploads."""
 
 from __future__ import annotations
@@ -34,7 +34,8 @@ def test_upload_refuses_a_plan_the_vehicle_contradicts(tmp_path, capsys):
     plan, pdir = _plan_dir(tmp_path)
     assert plan.navl1_period_s == 15.0
     home = (plan.launch_lat_deg, plan.launch_lon_deg, plan.launch_alt_amsl_m)
-    with Fleet(count=2, home=home, params={"NAVL1_PERIOD": 17.0}) as fleet:
+    # and the fakes fly in ArduPilot SITL's spherical world where the plan is laid out on WGS-84
+    with Fleet(count=2, home=home, params={"NAVL1_PERIOD": 17.0, "SIM_EARTH_SITL": 1.0}) as fleet:
         eps = [v for v in fleet.endpoints]
         before = [held(v) for v in fleet.vehicles]
         rc = main(["upload", str(pdir), *sum((["--connect", e] for e in eps), []), "--home-timeout", "5"])
@@ -42,6 +43,7 @@ def test_upload_refuses_a_plan_the_vehicle_contradicts(tmp_path, capsys):
         assert rc == 2 and len(err) == 1, err
         assert "uav1 (sysid 1): NAVL1_PERIOD is 17 s on the vehicle, the plan assumed 15" in err[0]
         assert "uav2 (sysid 2): NAVL1_PERIOD is 17 s" in err[0]
+        assert "the vehicle flies in ArduPilot SITL's spherical world, the plan was laid out on WGS-84" in err[0]
         assert "plan again" in err[0] and "--no-param-check" in err[0] and "nothing was sent" in err[0]
         assert [held(v) for v in fleet.vehicles] == before          # nothing written
         rc = main(["upload", str(pdir), *sum((["--connect", e] for e in eps), []), "--no-param-check"])
