@@ -281,6 +281,10 @@ def make_plan(sc: Scenario) -> Plan:
 
     # Where the circle centre sits, seen from the convoy (ENU angle gamma).
     earth = "ardupilot" if au.sitl_earth else "wgs84"
+    if au.sitl_earth:
+        # positions differ from WGS-84 by up to 0.34 % of their distance from the convoy
+        warnings.append("laid out on ArduPilot SITL's flat-sphere world ([autopilot] sitl_earth): for SITL "
+                        "vehicles only; plan again without it for real aircraft (upload refuses them this plan)")
     lau_e, lau_n, _ = geo.geodetic2enu(sc.launch.lat_deg, sc.launch.lon_deg, sc.launch.alt_amsl_m,
                                        sc.convoy.lat_deg, sc.convoy.lon_deg, sc.convoy.ground_alt_m, earth=earth)
     if pl.center_bearing_deg is not None:
