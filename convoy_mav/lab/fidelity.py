@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shutil
 import sys
 import tempfile
 import time
@@ -37,7 +38,9 @@ def summarise(rep: dict) -> dict:
 
 
 def run_cell(cell, runs=RUNS, speedup: float = 10.0, log=print, compensate: bool = True,
-             sim_params: dict | None = None) -> dict[str, dict]:
+             sim_params: dict | None = None, keep_dir: Path | None = None) -> dict[str, dict]:
+    """Fly the runs of one cell; with keep_dir, each run's dry-run directory (report, telemetry,
+    plan) is kept as keep_dir/<cell>/<run> to take an outlier apart afterwards."""
     from convoy_mav.dryrun.run import DryRunOptions, run_dryrun
     from convoy_mav.lab.arduplane import SITL_LIKE_PARAMS
     from convoy_mav.lab.scenarios import cell_toml
@@ -68,6 +71,10 @@ def run_cell(cell, runs=RUNS, speedup: float = 10.0, log=print, compensate: bool
                 out[run + ("" if compensate else ", comp off")] = {"error": f"{type(exc).__name__}: {exc}"}
             key = run + ("" if compensate else ", comp off")
             out.setdefault(key, {"error": "not flown"})
+            done = Path(tmp) / run.replace(" ", "-")
+            if keep_dir is not None and done.is_dir():
+                shutil.copytree(done, Path(keep_dir) / cell.name / key.replace(" ", "-").replace(",", ""),
+                                dirs_exist_ok=True)
             log(f"{cell.name:28s} {key:25s} {_cell_text(out[key])}  ({time.monotonic() - t:.0f} s)")
     return out
 
@@ -116,6 +123,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--run", action="append", choices=RUNS, help="fly only this run of each cell; repeatable")
     ap.add_argument("--speedup", type=float, default=10.0, help="SITL speed-up (default 10)")
     ap.add_argument("--json", metavar="FILE", help="also write the figures here")
+    ap.add_argument("--keep-dir", metavar="DIR", help="keep every run's dry-run directory (report, telemetry, "
+                    "plan) under DIR/<cell>/<run>")
     ap.add_argument("--compensation", choices=("on", "off"), default="on",
                     help="flown-radius compensation of the plans (scenario [autopilot] compensate_radius); "
                     "off: the runs are named '..., comp off'")
@@ -153,7 +162,8 @@ def main(argv: list[str] | None = None) -> int:
     results = {}
     for c in cells:
         extra = {kv.split("=", 1)[0]: float(kv.split("=", 1)[1]) for kv in args.sim_param}
-        results[c.name] = run_cell(c, runs, args.speedup, compensate=args.compensation == "on", sim_params=extra)
+        results[c.name] = run_cell(c, runs, args.speedup, compensate=args.compensation == "on", sim_params=extra,
+                                   keep_dir=Path(args.keep_dir) if args.keep_dir else None)
     print()
     print(f"fidelity benchmark, {time.strftime('%Y-%m-%d')}"
           + (f", ArduPilot {binary.commit() or 'unknown commit'}" if binary else ""))
