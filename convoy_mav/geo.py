@@ -58,8 +58,8 @@ def enu2geodetic(east_m: float, north_m: float, up_m: float,
 
 
 def earth_of(plan) -> str:
-    """The earth a plan (Plan, or plan.json as a dict) was laid out on: "ardupilot" when it was
-    planned for ArduPilot SITL vehicles (autopilot.sitl_earth), else "wgs84"."""
+    """The earth a plan (Plan, its scenario's AutopilotSpec, or plan.json as a dict) is laid out
+    on: "ardupilot" when it is for ArduPilot SITL vehicles (sitl_earth), else "wgs84"."""
     v = plan.get("sitl_earth", False) if isinstance(plan, dict) else getattr(plan, "sitl_earth", False)
     return "ardupilot" if v else "wgs84"
 

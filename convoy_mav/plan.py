@@ -280,7 +280,7 @@ def make_plan(sc: Scenario) -> Plan:
         r_min = max(r_min or 0.0, floor)
 
     # Where the circle centre sits, seen from the convoy (ENU angle gamma).
-    earth = "ardupilot" if au.sitl_earth else "wgs84"
+    earth = geo.earth_of(au)
     if au.sitl_earth:
         # positions differ from WGS-84 by up to 0.34 % of their distance from the convoy
         warnings.append("laid out on ArduPilot SITL's flat-sphere world ([autopilot] sitl_earth): for SITL "

@@ -88,6 +88,7 @@ def timing_from_plan(plan: dict, mapping: dict[str, int]) -> FleetTiming:
     timing = missions.get("timing", "mission")
     sched = {r["name"]: r for r in plan.get("schedule") or [] if "name" in r}
     sc_ac = ((plan.get("scenario") or {}).get("aircraft") or {})
+    earth = earth_of(plan)
     out = []
     for i, ac in enumerate(plan.get("aircraft", [])):
         where = f"aircraft[{i}]"
@@ -107,7 +108,7 @@ def timing_from_plan(plan: dict, mapping: dict[str, int]) -> FleetTiming:
             first_entry_s=float(r["first_entry_s"]) if r.get("first_entry_s") is not None else None,
             airspeed_min_mps=float(ac.get("airspeed_min_mps") or sc_ac.get("min_airspeed_mps") or 0.9 * v),
             airspeed_max_mps=float(ac.get("airspeed_max_mps") or sc_ac.get("max_airspeed_mps") or 1.1 * v),
-            earth=earth_of(plan), **_timeline_anchor(ac, earth_of(plan))))
+            earth=earth, **_timeline_anchor(ac, earth)))
     if not out:
         raise LinkError("plan.json: aircraft list is empty")
     lap_s = float(_need(plan, "lap_s", "plan"))

@@ -73,8 +73,8 @@ def l1_loiter(east_m: float, north_m: float, vel_east_mps: float, vel_north_mps:
 
 def roll_step(bank_rad: float, cmd_rad: float, dt_s: float, tau_s: float, max_rate_dps: float) -> float:
     """The bank after dt_s following its command with a first-order lag tau_s (RLL2SRV_TCONST),
-    at most max_rate_dps per second (RLL2SRV_RMAX; 0: no limit): the fake vehicles' roll
-    (sim.kinematics), for the planner's own integrations."""
+    at most max_rate_dps per second (RLL2SRV_RMAX; 0: no limit), never past the command: the
+    one roll law of the fake vehicles (sim.kinematics) and the planner's own integrations."""
     d = (cmd_rad - bank_rad) * min(1.0, dt_s / tau_s) if tau_s > 0.0 else cmd_rad - bank_rad
     if max_rate_dps > 0.0:
         step = math.radians(max_rate_dps) * dt_s

@@ -25,6 +25,8 @@ import math
 import random
 from dataclasses import dataclass
 
+from convoy_mav.planner.l1 import roll_step
+
 G_MPS2 = 9.80665
 RHO0_KGM3 = 1.225              # ISA sea-level density
 R_AIR = 287.053                # specific gas constant of dry air, J/(kg K)
@@ -141,14 +143,7 @@ def advance(s: DubinsState, lim: AirframeLimits, dt_s: float, *, bank_cmd_rad: f
         bank_cmd_rad = max_bank
     elif bank_cmd_rad < -max_bank:
         bank_cmd_rad = -max_bank
-    err = bank_cmd_rad - s.bank_rad
-    d_bank = err * dt_s / lim.roll_tau_s if lim.roll_tau_s > dt_s else err   # never overshoot
-    max_step = math.radians(lim.max_roll_rate_dps) * dt_s
-    if d_bank > max_step:
-        d_bank = max_step
-    elif d_bank < -max_step:
-        d_bank = -max_step
-    s.bank_rad += d_bank
+    s.bank_rad = roll_step(s.bank_rad, bank_cmd_rad, dt_s, lim.roll_tau_s, lim.max_roll_rate_dps)
 
     # speed: acceleration-limited approach to the target EAS
     dv = eas_cmd_mps - s.eas_mps
