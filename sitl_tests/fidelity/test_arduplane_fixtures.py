@@ -57,10 +57,18 @@ def _flight(path: Path, plan: dict) -> dict[int, dict]:
         e, n = tr.enu_m(plan["convoy_lat_deg"], plan["convoy_lon_deg"])
         gs = np.array(tr.groundspeed_mps)
         rolling = np.nonzero((t >= 0) & (gs > 2.0))[0]
+        # the 2 m/s crossing, interpolated between the 5 Hz samples (not the first sample past it:
+        # that alone moved the fake's roll start 0.2 s from run to run)
+        roll_s = None
+        if len(rolling):
+            k = rolling[0]
+            roll_s = float(t[k])
+            if k > 0 and t[k - 1] >= 0:
+                roll_s = float(np.interp(2.0, gs[k - 1:k + 1], t[k - 1:k + 1]))
         inside = np.nonzero((t >= 0) & (np.hypot(e, n) <= plan["sensor_radius_m"]))[0]
         late = t >= t[-1] - 3 * float(plan["missions"]["lap_s"])      # the last three laps
         circ = circle_stats(e[late] - ac["center_e_m"], n[late] - ac["center_n_m"])
-        out[s] = {"reached": events[s].reached_after_s(t0[s]), "roll_s": float(t[rolling[0]]) if len(rolling) else None,
+        out[s] = {"reached": events[s].reached_after_s(t0[s]), "roll_s": roll_s,
                   "first_entry_s": float(t[inside[0]]) if len(inside) else None,
                   "radius_m": circ.mean_radius_m, "direction": circ.direction, "end_s": float(t[-1])}
     return out

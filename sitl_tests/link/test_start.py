@@ -135,7 +135,9 @@ def test_release_from_staging_hold_keeps_planned_spacing(tmp_path):
     """Release timing (form b): all take off together and hold; the ground releases each to its
     circle (MISSION_SET_CURRENT release_seq) on schedule."""
     plan = make_start_plan_dir(tmp_path / "plan", n=2, autopilot="px4", staging_north_m=400.0)
-    with Fleet(count=2, autopilot="px4", speedup=SPEEDUP) as fleet:
+    # the ground times each release on its own loop: at 20x a 50 ms stall of this process under
+    # CI load is a 1 s release error, so this one runs at 10x
+    with Fleet(count=2, autopilot="px4", speedup=SPEEDUP / 2) as fleet:
         assert upload_fleet(plan, fleet.endpoints, progress=False).ok
         rep = start_fleet(plan, fleet.endpoints, duration_s=200, out=io.StringIO())
     assert all(s.released and not s.error for s in rep.statuses)

@@ -160,8 +160,10 @@ def test_link_drop_and_reconnect():
         gcs.drain(0.3)
         fleet.vehicles[0].drop_link(1.5)
         t0 = time.monotonic()
+        # what the vehicle sent before the drop may still sit in our socket buffer: read it off
+        gcs.drain(0.1)
         gcs.hello()
-        silent = gcs.drain(1.2)
+        silent = gcs.drain(1.1)
         assert silent == []
         hb = gcs.wait_heartbeat(sysid=1, timeout=3.0)
         assert hb is not None and time.monotonic() - t0 >= 1.4
