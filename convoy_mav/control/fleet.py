@@ -79,6 +79,7 @@ class AircraftStatus:
     started: bool = False
     released: bool = False
     t0_vehicle_s: float | None = None     # this vehicle's clock at T0 (its start)
+    time_scale: float | None = None       # its clock's rate against ours at T0 (SITL's speed-up)
     ahead_s: float | None = None          # + ahead of its planned point on the circle, - behind
     radial_error_m: float | None = None   # distance from the planned centre - planned radius
     speed_cmd_mps: float | None = None
@@ -305,6 +306,7 @@ class _Session:
             self.t0 = {n: self.clocks[n].now_s() for n in names}   # a delayed one starts later on it
         for n in names:
             self.st[n].t0_vehicle_s = self.t0[n]
+            self.st[n].time_scale = self.clocks[n].rate
 
     def spawn(self, name: str, what: Callable[[], None], flag: str | None) -> None:
         def act():

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from convoy_mav.dryrun.coverage import measure_coverage
-from convoy_mav.dryrun.track import circle_stats
+from convoy_mav.dryrun.track import circle_stats, roll_start_s
 from convoy_mav.fileio import atomic_write_bytes, atomic_write_text
 from convoy_mav.geo import earth_of
 
@@ -37,6 +37,35 @@ def flown_lap_s(plan_doc: dict) -> float:
 
 def _plan_time(track, epoch_s: float, t0_vehicle_s: float) -> np.ndarray:
     return track.time_s - epoch_s - t0_vehicle_s
+
+
+def common_start_skew(start, tracks: dict, epoch_s: float) -> dict[str, tuple[float, float]]:
+    """{name: (start skew, the part of it taken out), vehicle seconds} of a common start.
+
+    All aircraft are switched to AUTO at one instant of the ground's clock, but each vehicle
+    acts on it a few milliseconds apart, and T0 on its clock is an estimate; on vehicles sped
+    up X times (SITL at 10x) those milliseconds are X times as many vehicle seconds, so a lab
+    run would judge the missions by a start skew ten times a real one. Each vehicle's real
+    start is where its take-off roll begins (the same fixed delay after AUTO on every one of
+    them: 0.02 s apart on SITL when the commands happened to land together). Of its skew from
+    the fleet's median, (1 - 1/X) is taken out: what is left is the skew a start at 1x would
+    have had. Aircraft with no roll in the record (started airborne) are left as they are."""
+    if getattr(start, "start_mode", "") != "common":
+        return {}
+    rolls, scale = {}, {}
+    for s in start.statuses:
+        tr = tracks.get(s.sysid)
+        if tr is None or s.t0_vehicle_s is None or len(tr) < 3:
+            continue
+        t = _plan_time(tr, epoch_s, s.t0_vehicle_s)
+        roll = roll_start_s(t, tr.groundspeed_mps, after_s=-0.5)
+        if roll is not None:
+            rolls[s.name] = roll
+            scale[s.name] = max(1.0, float(getattr(s, "time_scale", None) or 1.0))
+    if len(rolls) < 2:
+        return {}
+    mid = float(np.median(list(rolls.values())))
+    return {n: (r - mid, (r - mid) * (1.0 - 1.0 / scale[n])) for n, r in rolls.items()}
 
 
 def analyse(plan_doc: dict, *, upload, start, tracks: dict, window: tuple[float, float],
@@ -80,6 +109,9 @@ def analyse(plan_doc: dict, *, upload, start, tracks: dict, window: tuple[float,
     conv_lat, conv_lon = plan_doc["convoy_lat_deg"], plan_doc["convoy_lon_deg"]
     enu_tracks: dict[str, tuple] = {}
     aircraft = []
+    skew = common_start_skew(start, tracks, epoch_s)
+    t0_of = {s.name: (None if s.t0_vehicle_s is None else s.t0_vehicle_s + skew.get(s.name, (0.0, 0.0))[1])
+             for s in start.statuses}
     for s in start.statuses:
         a = by_name[s.name]
         row = {"aircraft": s.name, "sysid": s.sysid, "started": s.started, "error": s.error}
@@ -92,7 +124,9 @@ def analyse(plan_doc: dict, *, upload, start, tracks: dict, window: tuple[float,
         if tr is None or len(tr) < 3 or s.t0_vehicle_s is None:
             fails.append(f"{s.name}: no position telemetry received")
             continue
-        t = _plan_time(tr, epoch_s, s.t0_vehicle_s)
+        t = _plan_time(tr, epoch_s, t0_of[s.name])
+        if s.name in skew:
+            row["start_skew_s"], row["start_skew_removed_s"] = (round(v, 3) for v in skew[s.name])
         e, n = tr.enu_m(conv_lat, conv_lon, earth=earth_of(plan_doc))
         enu_tracks[s.name] = (t, e, n)
         k = (t >= t_from) & (t <= t_to)
@@ -182,8 +216,14 @@ def analyse(plan_doc: dict, *, upload, start, tracks: dict, window: tuple[float,
                      f"(longest gap {cov.longest_gap_s:.1f} s)")
     if not continuous and cov.covered_fraction < plan_doc["covered_fraction"] - PARTIAL_TOLERANCE:
         fails.append(f"coverage {cov.covered_fraction:.1%}; the plan promised {plan_doc['covered_fraction']:.1%}")
-    rep["time_base"] = {"tlog_epoch_s": epoch_s,
-                        "t0_vehicle_s": {s.name: s.t0_vehicle_s for s in start.statuses}}
+    rep["time_base"] = {"tlog_epoch_s": epoch_s, "t0_vehicle_s": t0_of,
+                        "t0_ground_estimate_s": {s.name: s.t0_vehicle_s for s in start.statuses}}
+    if skew:
+        spread = max(v[0] for v in skew.values()) - min(v[0] for v in skew.values())
+        left = max(v[0] - v[1] for v in skew.values()) - min(v[0] - v[1] for v in skew.values())
+        rep["start_skew"] = {"spread_s": round(spread, 3), "spread_left_s": round(left, 3),
+                             "time_scale": round(max(getattr(s, "time_scale", None) or 1.0
+                                                     for s in start.statuses), 2)}
     rep["passed"] = not fails
     return rep, enu_tracks
 
@@ -228,6 +268,16 @@ def _in_flight_lines(rep: dict) -> list[str]:
     return ["", "### Flown circle, corrected in flight", "", *lines] if lines else []
 
 
+def _skew_lines(rep: dict) -> list[str]:
+    k = rep.get("start_skew")
+    if not k:
+        return []
+    x = k["time_scale"]
+    return [f"- common start: the take-off rolls began {k['spread_s']:.2f} s apart (vehicle time"
+            + (f", {1000 * k['spread_s'] / x:.0f} ms of ground time at {x:g}x); measured as a start at 1x "
+               f"would have flown, {k['spread_left_s']:.3f} s apart" if x > 1.0 else ")")]
+
+
 def report_markdown(rep: dict) -> str:
     p = rep["planned"]
     lines = [f"# Dry run: {rep.get('scenario')}", "",
@@ -252,7 +302,7 @@ def report_markdown(rep: dict) -> str:
                   f"- entry spacing {c['entry_spacing_s']['min']}-{c['entry_spacing_s']['max']} s "
                   f"(planned {c['entry_spacing_s']['planned']} s)", "",
                   f"- slots: common offset {rep['timing']['common_slot_offset_s']} s from the timeline; "
-                  f"handoff slack {_num(rep['timing']['handoff_slack_s'])} s", "",
+                  f"handoff slack {_num(rep['timing']['handoff_slack_s'])} s", *_skew_lines(rep), "",
                   "| aircraft | slot error s (relative) | passes | dwell s | flown radius m (min-max) "
                   "| planned R m | commanded m | dir | centre off m |", "|---|---|---|---|---|---|---|---|---|"]
         for a in rep["aircraft"]:

@@ -60,3 +60,20 @@ def circle_stats(east_m: np.ndarray, north_m: np.ndarray) -> LoiterStats:
                        direction="ccw" if swept > 0.0 else "cw",
                        center_east_m=c.center_east_m, center_north_m=c.center_north_m,
                        samples=int(east.size), laps=abs(swept) / (2.0 * math.pi))
+
+
+def roll_start_s(time_s: np.ndarray, groundspeed_mps: np.ndarray, after_s: float,
+                 speed_mps: float = 2.0, within_s: float = 30.0) -> float | None:
+    """When the take-off roll began: the first crossing of `speed_mps` groundspeed after `after_s`
+    (seconds, the track's clock), interpolated between samples; None when the aircraft was not
+    standing still then (already airborne) or did not move within `within_s`."""
+    t, gs = np.asarray(time_s, float), np.asarray(groundspeed_mps, float)
+    k = np.nonzero(t >= after_s)[0]
+    if len(k) < 2 or gs[k[0]] >= speed_mps:
+        return None
+    t, gs = t[k], gs[k]
+    up = np.nonzero((gs >= speed_mps) & (t <= after_s + within_s))[0]
+    if not len(up):
+        return None
+    i = up[0]
+    return float(np.interp(speed_mps, gs[i - 1:i + 1], t[i - 1:i + 1]))

@@ -28,6 +28,10 @@ def test_common_start_flies_the_missions_own_timing_and_steers_nothing(tmp_path,
     assert "switched to their missions at one instant" in md and "fake vehicles started by the dry run" in md
     # the missions alone, no correction: entries still spaced as planned within the handoff slack
     assert max(abs(a["relative_slot_error_s"]) for a in rep["aircraft"]) <= rep["timing"]["handoff_slack_s"]
+    # the start skew is measured from the take-off rolls, and all but its 1x share taken out
+    k = rep["start_skew"]
+    assert k["time_scale"] > 1.5 and k["spread_left_s"] <= k["spread_s"] / k["time_scale"] * 1.05 + 1e-3
+    assert all("start_skew_s" in a for a in rep["aircraft"]) and "take-off rolls began" in md
 
 
 def test_a_plan_directory_is_flown_as_it_is(tmp_path):

@@ -145,7 +145,7 @@ def test_release_from_staging_hold_keeps_planned_spacing(tmp_path):
     assert abs(measured - planned) < 1.0, (planned, measured)
 
 
-@pytest.mark.timeout(90)
+@pytest.mark.timeout(150)
 def test_keep_phase_on_a_lossy_link_holds_spacing_without_driving_the_first_joiner(tmp_path):
     """20 % loss, duplicates and reordering: lost position samples, MISSION_CURRENTs, stream-rate
     requests, armings and speed commands. The first aircraft on the circle has no "other UAVs" to
@@ -153,7 +153,9 @@ def test_keep_phase_on_a_lossy_link_holds_spacing_without_driving_the_first_join
     by a median of whoever happened to get through; the spacing still converges."""
     plan = make_start_plan_dir(tmp_path / "plan", n=3, autopilot="ardupilot")
     duration_s = 300.0
-    with Fleet(count=3, autopilot="ardupilot", speedup=25.0, loss=0.2, duplicate=0.05, reorder=0.05,
+    # 12.5x: the speed commands are timed on this process's loop, and on a loaded CI machine a
+    # 60 ms stall at 25x was 1.5 s of vehicle time (worst error 1.61 s once)
+    with Fleet(count=3, autopilot="ardupilot", speedup=12.5, loss=0.2, duplicate=0.05, reorder=0.05,
                seed=3) as fleet:
         assert upload_fleet(plan, fleet.endpoints, progress=False).ok
         rep = start_fleet(plan, fleet.endpoints, duration_s=duration_s, keep_phase=True, out=io.StringIO())
