@@ -79,7 +79,7 @@ from functools import lru_cache
 import numpy as np
 
 from convoy_mav.errors import MissionError
-from convoy_mav.planner.l1 import roll_step
+from convoy_mav.planner.l1 import roll_step, settled_radius_m
 from convoy_mav.planner.loiter import LoiterModel, eas2tas_isa, store_loiter_turns_m
 from convoy_mav.planner.wind import TWO_PI, CircleTrack, groundspeed_mps
 
@@ -389,9 +389,7 @@ def settled_loiter_radius_m(aim_radius_m: float, speed_mps: float, opts: Options
     with e = r - R gives Kx r^2 - Kx R r - V^2 (1/k - 1) = 0. With k = 0.75 and NAVL1_PERIOD 15 s
     this reproduces the real ArduPlane SITL logs in shared/data/arduplane (aim 151.5 / 201.9 m at
     23.5 m/s -> 158.2 / 207.0 m; flown 158.1 / 206.9 m)."""
-    kx = (2.0 * math.pi / opts.l1_period_s) ** 2
-    c = speed_mps ** 2 * (1.0 / opts.turn_efficiency - 1.0) / kx
-    return 0.5 * (aim_radius_m + math.sqrt(aim_radius_m ** 2 + 4.0 * c))
+    return settled_radius_m(aim_radius_m, speed_mps, period_s=opts.l1_period_s, turn_efficiency=opts.turn_efficiency)
 
 
 CAPTURE_STEP_DEG = 0.5      # heading-error grid of capture_interp

@@ -71,6 +71,24 @@ def l1_loiter(east_m: float, north_m: float, vel_east_mps: float, vel_north_mps:
     return acc_circ, True
 
 
+def settled_radius_m(aim_m: float, speed_mps: float, *, period_s: float, turn_efficiency: float) -> float:
+    """Radius (m) at which the circle law settles in calm air when each unit of demanded lateral
+    acceleration yields only `turn_efficiency` of it in the air: in steady state
+    k (Kx e + V^2/r) = V^2/r with e = r - R and Kx = (2 pi / period)^2, so
+    Kx r^2 - Kx R r - V^2 (1/k - 1) = 0, whose positive root this is."""
+    c = _settle_c(speed_mps, period_s, turn_efficiency)
+    return 0.5 * (aim_m + math.sqrt(aim_m * aim_m + 4.0 * c))
+
+
+def aim_for_settled_m(radius_m: float, speed_mps: float, *, period_s: float, turn_efficiency: float) -> float:
+    """The aim (m) whose settled circle is `radius_m`: the inverse of settled_radius_m, R = r - c/r."""
+    return radius_m - _settle_c(speed_mps, period_s, turn_efficiency) / radius_m
+
+
+def _settle_c(speed_mps: float, period_s: float, turn_efficiency: float) -> float:
+    return speed_mps ** 2 * (1.0 / turn_efficiency - 1.0) / (2.0 * math.pi / period_s) ** 2
+
+
 def roll_step(bank_rad: float, cmd_rad: float, dt_s: float, tau_s: float, max_rate_dps: float) -> float:
     """The bank after dt_s following its command with a first-order lag tau_s (RLL2SRV_TCONST),
     at most max_rate_dps per second (RLL2SRV_RMAX; 0: no limit), never past the command: the

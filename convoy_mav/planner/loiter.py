@@ -29,7 +29,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
-from convoy_mav.planner.l1 import settled_circle
+from convoy_mav.planner.l1 import aim_for_settled_m, settled_circle, settled_radius_m
 from convoy_mav.planner.physics import G_MPS2
 
 # ArduPlane firmware defaults (AP_L1_Control var_info)
@@ -133,15 +133,11 @@ class LoiterModel:
         """The turn efficiency at this model's true airspeed."""
         return turn_efficiency_at(self.tas_mps, self.turn_efficiency, self.turn_efficiency_ref_mps)
 
-    def _c(self) -> float:
-        kx = (2.0 * math.pi / self.l1_period_s) ** 2
-        return self.tas_mps ** 2 * (1.0 / self.k - 1.0) / kx
-
     def settled_m(self, aim_m: float) -> float:
         """Where L1 settles for an aim (see the module docstring)."""
         if self.autopilot != "ardupilot":
             return aim_m
-        return 0.5 * (aim_m + math.sqrt(aim_m * aim_m + 4.0 * self._c()))
+        return settled_radius_m(aim_m, self.tas_mps, period_s=self.l1_period_s, turn_efficiency=self.k)
 
     def _in_wind(self, aim_m: float, direction: int, wind_mps: float):
         return settled_circle(round(aim_m, 2), round(self.tas_mps, 3), round(wind_mps, 2), direction,
@@ -182,7 +178,7 @@ class LoiterModel:
         value around the exact inverse); with compensate=False the plan's radius as stored."""
         if not self.compensate or self.autopilot != "ardupilot":
             return store(flown_m)
-        aim = flown_m - self._c() / flown_m            # inverse of settled_m
+        aim = aim_for_settled_m(flown_m, self.tas_mps, period_s=self.l1_period_s, turn_efficiency=self.k)
         aim -= self.wind_widening_m(aim)
         k2 = self.eas2tas ** 2
         rsl = self._sea_level_radius_m()

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 
-from convoy_mav.planner.l1 import l1_distance_m, l1_loiter  # noqa: F401  (the loiter law lives with the planner)
+from convoy_mav.planner.l1 import l1_distance_m, l1_loiter, settled_radius_m  # noqa: F401  (the loiter law lives with the planner)
 from convoy_mav.sim.kinematics import G_MPS2, eas2tas_isa
 
 _HALF_PI = 0.5 * math.pi
@@ -102,17 +102,10 @@ def roll_for_lateral_accel_rad(lat_acc_mps2: float, limit_rad: float) -> float:
 
 def steady_loiter_radius_m(aim_radius_m: float, groundspeed_mps: float, *, period_s: float,
                            turn_efficiency: float, roll_limit_deg: float = 90.0) -> float:
-    """Radius at which the L1 circle law settles in calm air when each unit of demanded lateral
-    acceleration yields only ``turn_efficiency`` of it in the air.
-
-    In steady state k * (Kx * e + V^2 / r) = V^2 / r with e = r - R, so
-    Kx * r^2 - Kx * R * r - V^2 (1/k - 1) = 0. If that needs more bank than the roll limit, the
-    limit sets the circle instead: r = V^2 / (k g tan(limit)).
-    """
-    kx = (2.0 * math.pi / period_s) ** 2
+    """Radius at which the L1 circle law settles in calm air (planner.l1.settled_radius_m), or,
+    if that needs more bank than the roll limit, the circle the limit sets: V^2 / (k g tan(limit))."""
     v2 = groundspeed_mps ** 2
-    c = v2 * (1.0 / turn_efficiency - 1.0) / kx
-    r = 0.5 * (aim_radius_m + math.sqrt(aim_radius_m ** 2 + 4.0 * c))
+    r = settled_radius_m(aim_radius_m, groundspeed_mps, period_s=period_s, turn_efficiency=turn_efficiency)
     if roll_limit_deg < 90.0:
         r = max(r, v2 / (turn_efficiency * G_MPS2 * math.tan(math.radians(roll_limit_deg))))
     return r
