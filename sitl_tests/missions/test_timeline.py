@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from convoy_mav.geo import distance_m, geodetic2enu
+from convoy_mav.geo import geodetic2enu
 from convoy_mav.missions import commands as C
 from convoy_mav.missions import timeline as tl
 
