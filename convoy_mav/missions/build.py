@@ -132,7 +132,8 @@ def options_from_plan(plan, *, air_temp_c: float | None = None, **overrides) -> 
         loiter=loiter,
         # ArduPlane's airframe turns less efficiently the slower it flies: the loiter model's
         # turn efficiency at the true airspeed flown (planner.loiter.turn_efficiency_at)
-        **({"turn_efficiency": loiter.k} if plan.aircraft[0].autopilot == "ardupilot" else {}),
+        **({"turn_efficiency": loiter.k, "nav_dt_s": ARDUPILOT_NAV_DT_S}
+           if plan.aircraft[0].autopilot == "ardupilot" else {}),
         launch_alt_amsl_m=float(plan.launch_alt_amsl_m),
     )
     kw.update(overrides)
@@ -164,6 +165,9 @@ def _dialect(ap):
 # then common to the fleet. 600 m at 22 m/s is a 27 s leg: ArduPlane's altitude slope climbs
 # 70 m on it at 2.6 m/s, within TECS_CLMB_MAX (5 m/s) and the plan's 3 m/s.
 ARDUPILOT_DEPARTURE_M = 600.0
+
+# ArduPlane's navigation tick, seconds (timeline.Options.nav_dt_s)
+ARDUPILOT_NAV_DT_S = 0.1
 
 # FW_R_LIM default: the roll limit of PX4's turn after take-off (its NPFG is not L1; the L1
 # capture in timeline.line_capture stands in for it)
@@ -284,6 +288,8 @@ def _flight_at(plan, ap, opts: tl.Options, t_join: float, transit_alt: float,
         opts = replace(opts, launch_turn_roll_deg=PX4_ROLL_LIMIT_DEG)
     if ap.autopilot != "ardupilot" and opts.departure_m:
         opts = replace(opts, departure_m=0.0)        # PX4 missions keep their take-off item's turn
+    if ap.autopilot != "ardupilot" and opts.nav_dt_s:
+        opts = replace(opts, nav_dt_s=0.0)           # PX4 steers continuously (its NPFG stand-in)
     return tl.plan_flight(index=ap.index, name=ap.name, launch=_launch_enu(plan),
                           circle_center=(ap.center_e_m, ap.center_n_m),
                           circle_radius_m=_circle_cmd_m(ap),

@@ -154,6 +154,13 @@ class Options:
     # roll-rate limit in that turn (deg/s): RLL2SRV_RMAX of ArduPilot SITL's plane.parm, and the
     # fake vehicles' airframe (sim.kinematics); a 62 deg turn takes 0.07 s longer with it
     roll_rate_max_dps: float = 90.0
+    # ArduPlane navigates at 10 Hz (Plane.cpp SCHED_TASK(navigate, 10, ...): ModeAuto::navigate ->
+    # mission.update -> verify_nav_wp). A leg is found complete on a 10 Hz tick once past its
+    # finish line, and the next leg's first L1 demand comes a tick later; between ticks the roll
+    # demand is held. In a 65 deg turn that costs 0.11 s more than a continuous law (lab matrix:
+    # the aircraft turning most at the departure waypoint arrived 0.09-0.14 s late against the
+    # fleet on ArduPlane SITL, as on the fake vehicles, which navigate the same way). 0: continuous.
+    nav_dt_s: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -336,7 +343,7 @@ def first_entries(track: CircleTrack, phi_join: float, t_join: float, r_m: float
 def line_capture(delta_cdeg: int, course_cdeg: int, airspeed_mps: float, wind_e_mps: float,
                  wind_n_mps: float, period_s: float, damping: float, roll_limit_deg: float,
                  turn_efficiency: float, roll_tau_s: float,
-                 roll_rate_max_dps: float = 0.0) -> tuple[float, float]:
+                 roll_rate_max_dps: float = 0.0, nav_dt_s: float = 0.0) -> tuple[float, float]:
     """(seconds, metres along the line) until L1 has captured a straight line that the aircraft
     starts on with its ground course `delta_cdeg` centi-degrees (CCW) off the line's course
     `course_cdeg` (CCW from east), in a steady wind.
@@ -346,8 +353,11 @@ def line_capture(delta_cdeg: int, course_cdeg: int, airspeed_mps: float, wind_e_
     |nu| <= 90 deg), lateral acceleration 4 damping^2 V_g^2 / L1 * sin(nu), limited by the roll
     limit; the path curves at turn_efficiency * g * tan(roll), roll following its demand with a
     first-order lag roll_tau_s (RLL2SRV_TCONST) at most roll_rate_max_dps (RLL2SRV_RMAX; 0: no
-    limit). Integrated at 20 Hz to within 0.5 m and 0.5 deg
-    of the line (at most 120 s). Cached on whole centi-degrees: every layout is a lookup.
+    limit). With nav_dt_s (ArduPlane: 0.1 s) the autopilot navigates on ticks: it flies on
+    straight, its old leg's demand, for 1.5 ticks after the line's start (half a tick, on average,
+    before it finds the old leg complete, one more before the new leg's first demand) and holds
+    each demand for a tick. Integrated at 20 Hz to within 0.5 m and 0.5 deg of the line (at most
+    120 s). Cached on whole centi-degrees: every layout is a lookup.
     """
     g = 9.80665
     c = math.radians(course_cdeg / 100.0)
@@ -362,6 +372,8 @@ def line_capture(delta_cdeg: int, course_cdeg: int, airspeed_mps: float, wind_e_
     a_max = g * math.tan(math.radians(roll_limit_deg))
     dt = 0.05
     t = 0.0
+    roll_cmd = 0.0
+    next_cmd_s = 1.5 * nav_dt_s          # 0: a demand every step
     while t < 120.0:
         vx = airspeed_mps * math.cos(psi) + wx
         vy = airspeed_mps * math.sin(psi) + wy
@@ -369,11 +381,13 @@ def line_capture(delta_cdeg: int, course_cdeg: int, airspeed_mps: float, wind_e_
         chi = math.atan2(vy, vx)
         if t > 0.5 and abs(y) < 0.5 and abs(chi) < math.radians(0.5):
             return t, x
-        l1 = damping * period_s * gs / math.pi
-        nu = -chi - math.asin(max(-0.7071, min(0.7071, y / l1)))
-        nu = max(-0.5 * math.pi, min(0.5 * math.pi, nu))
-        a_cmd = 4.0 * damping * damping * gs * gs / l1 * math.sin(nu)      # + left (CCW)
-        roll_cmd = math.atan(max(-a_max, min(a_max, a_cmd)) / g)
+        if t >= next_cmd_s - 1e-9:
+            l1 = damping * period_s * gs / math.pi
+            nu = -chi - math.asin(max(-0.7071, min(0.7071, y / l1)))
+            nu = max(-0.5 * math.pi, min(0.5 * math.pi, nu))
+            a_cmd = 4.0 * damping * damping * gs * gs / l1 * math.sin(nu)      # + left (CCW)
+            roll_cmd = math.atan(max(-a_max, min(a_max, a_cmd)) / g)
+            next_cmd_s += nav_dt_s
         roll = roll_step(roll, roll_cmd, dt, roll_tau_s, roll_rate_max_dps)
         psi += turn_efficiency * g * math.tan(roll) / airspeed_mps * dt
         x += vx * dt
@@ -407,7 +421,8 @@ def capture_interp(delta_rad: float, course_rad: float, V: float, wind: tuple[fl
     i0 = math.floor(x)
     w = x - i0
     args = (round(V, 3), round(wind[0], 3), round(wind[1], 3), opts.l1_period_s, opts.l1_damping,
-            opts.launch_turn_roll_deg, opts.turn_efficiency, opts.roll_tau_s, opts.roll_rate_max_dps)
+            opts.launch_turn_roll_deg, opts.turn_efficiency, opts.roll_tau_s, opts.roll_rate_max_dps,
+            opts.nav_dt_s)
     if calm:
         courses = ((0, 1.0),)
     else:
