@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from convoy_mav.dryrun.run import DryRunOptions, run_dryrun
-from convoy_mav.dryrun.track import circle_stats
+from convoy_mav.dryrun.track import circle_stats, roll_start_s
 from convoy_mav.formats.tlog import read_tlog
 from convoy_mav.lab.arduplane import SITL_LIKE_PARAMS
 from convoy_mav.lab.events import read_events
@@ -56,15 +56,9 @@ def _flight(path: Path, plan: dict) -> dict[int, dict]:
         t = tr.time_s - t0[s]
         e, n = tr.enu_m(plan["convoy_lat_deg"], plan["convoy_lon_deg"])
         gs = np.array(tr.groundspeed_mps)
-        rolling = np.nonzero((t >= 0) & (gs > 2.0))[0]
         # the 2 m/s crossing, interpolated between the 5 Hz samples (not the first sample past it:
         # that alone moved the fake's roll start 0.2 s from run to run)
-        roll_s = None
-        if len(rolling):
-            k = rolling[0]
-            roll_s = float(t[k])
-            if k > 0 and t[k - 1] >= 0:
-                roll_s = float(np.interp(2.0, gs[k - 1:k + 1], t[k - 1:k + 1]))
+        roll_s = roll_start_s(t, gs, after_s=0.0)
         inside = np.nonzero((t >= 0) & (np.hypot(e, n) <= plan["sensor_radius_m"]))[0]
         late = t >= t[-1] - 3 * float(plan["missions"]["lap_s"])      # the last three laps
         circ = circle_stats(e[late] - ac["center_e_m"], n[late] - ac["center_n_m"])
