@@ -21,7 +21,9 @@ times). Corrections and the last measurement are in the report.
 
 from __future__ import annotations
 
+import contextlib
 import math
+import signal
 import sys
 import threading
 import time
@@ -576,11 +578,32 @@ def start_fleet(plan_dir: str | Path, connections: list[str], *, sysid_map: dict
                              tolerance=tolerance)
         ses.wait_clocks(position_rate_hz, timeouts, discover_timeout_s)
         ses.start(start_mode, arm_timeout_s)
-        _monitor(ses, report, stop or threading.Event(), duration_s=duration_s, keep_phase=keep_phase,
-                 correct=correct, start_mode=start_mode, delays_s=delays_s, arm_timeout_s=arm_timeout_s,
-                 horizon_s=horizon_s if horizon_s is not None else ft.lap_s, status_period_s=status_period_s,
-                 timeouts=timeouts, out=out)
+        with _ctrl_c_sets(stop or threading.Event(), report) as ev:
+            _monitor(ses, report, ev, duration_s=duration_s, keep_phase=keep_phase,
+                     correct=correct, start_mode=start_mode, delays_s=delays_s, arm_timeout_s=arm_timeout_s,
+                     horizon_s=horizon_s if horizon_s is not None else ft.lap_s, status_period_s=status_period_s,
+                     timeouts=timeouts, out=out)
     return report
+
+
+@contextlib.contextmanager
+def _ctrl_c_sets(ev: threading.Event, report: "StartReport"):
+    """While monitoring in the main thread, Ctrl-C (SIGINT) sets `ev` and marks the report
+    interrupted instead of raising KeyboardInterrupt: a KeyboardInterrupt that lands inside a
+    finaliser or a library's `except BaseException` is lost (the CI machine showed one: monitoring
+    went on for 60 s after the signal), a flag is not. Elsewhere (another thread) nothing changes."""
+    if threading.current_thread() is not threading.main_thread():
+        yield ev
+        return
+
+    def on_sigint(_signum, _frame):
+        report.interrupted = True
+        ev.set()
+    old = signal.signal(signal.SIGINT, on_sigint)
+    try:
+        yield ev
+    finally:
+        signal.signal(signal.SIGINT, old)
 
 
 def _monitor(ses: _Session, report: StartReport, stop: threading.Event, *, duration_s, keep_phase: bool,
