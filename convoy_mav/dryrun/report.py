@@ -61,7 +61,7 @@ def common_start_skew(start, tracks: dict, epoch_s: float) -> dict[str, tuple[fl
         roll = roll_start_s(t, tr.groundspeed_mps, after_s=-0.5)
         if roll is not None:
             rolls[s.name] = roll
-            scale[s.name] = max(1.0, float(getattr(s, "time_scale", None) or 1.0))
+            scale[s.name] = max(1.0, float(s.time_scale or 1.0))
     if len(rolls) < 2:
         return {}
     mid = float(np.median(list(rolls.values())))
@@ -222,8 +222,7 @@ def analyse(plan_doc: dict, *, upload, start, tracks: dict, window: tuple[float,
         spread = max(v[0] for v in skew.values()) - min(v[0] for v in skew.values())
         left = max(v[0] - v[1] for v in skew.values()) - min(v[0] - v[1] for v in skew.values())
         rep["start_skew"] = {"spread_s": round(spread, 3), "spread_left_s": round(left, 3),
-                             "time_scale": round(max(getattr(s, "time_scale", None) or 1.0
-                                                     for s in start.statuses), 2)}
+                             "time_scale": round(max(s.time_scale or 1.0 for s in start.statuses), 2)}
     rep["passed"] = not fails
     return rep, enu_tracks
 

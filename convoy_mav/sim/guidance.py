@@ -14,7 +14,8 @@ from __future__ import annotations
 
 import math
 
-from convoy_mav.planner.l1 import l1_distance_m, l1_loiter, settled_radius_m  # noqa: F401  (the loiter law lives with the planner)
+from convoy_mav.planner.l1 import l1_distance_m, settled_radius_m
+from convoy_mav.planner.l1 import l1_loiter  # noqa: F401  (re-exported: the loiter law lives with the planner)
 from convoy_mav.sim.kinematics import G_MPS2, eas2tas_isa
 
 _HALF_PI = 0.5 * math.pi

@@ -4,11 +4,11 @@ ArduPlane SITL flight (sitl_tests/data/arduplane/default-common) and on fake veh
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from convoy_mav.control.fleet import AircraftStatus, StartReport
 from convoy_mav.dryrun.report import common_start_skew
 from convoy_mav.dryrun.track import roll_start_s
 from convoy_mav.formats.tlog import read_tlog
@@ -18,18 +18,12 @@ FLIGHT = Path(__file__).resolve().parents[1] / "data" / "arduplane" / "default-c
 MAV_CMD_DO_SET_MODE = 176
 
 
-@dataclass
-class _Status:                       # what common_start_skew reads of control.fleet.AircraftStatus
-    name: str
-    sysid: int
-    t0_vehicle_s: float
-    time_scale: float
+def _status(name: str, sysid: int, t0_vehicle_s: float, time_scale: float) -> AircraftStatus:
+    return AircraftStatus(name, sysid, started=True, t0_vehicle_s=t0_vehicle_s, time_scale=time_scale)
 
 
-@dataclass
-class _Start:
-    statuses: list
-    start_mode: str = "common"
+def _report(statuses: list, start_mode: str = "common") -> StartReport:
+    return StartReport(statuses, lap_s=60.0, planned_first_entry_s={}, start_mode=start_mode)
 
 
 def test_roll_start_is_interpolated_and_none_for_an_aircraft_already_moving():
@@ -64,13 +58,13 @@ def test_skew_is_taken_out_but_for_what_a_start_at_1x_would_have_had():
     for i, a in enumerate(plan["aircraft"]):
         s = int(a["sysid"])
         t0 = events[s].ack_s(MAV_CMD_DO_SET_MODE) + (0.3 if i == 2 else 0.0)
-        statuses.append(_Status(a["name"], s, t0, 10.0))
-    skew = common_start_skew(_Start(statuses), tracks, epoch)
+        statuses.append(_status(a["name"], s, t0, 10.0))
+    skew = common_start_skew(_report(statuses), tracks, epoch)
     assert set(skew) == {a["name"] for a in plan["aircraft"]}
     third = plan["aircraft"][2]["name"]
     assert skew[third][0] < -0.2                  # it rolled 0.3 s "early" against its late T0
     for name, (sk, removed) in skew.items():
         assert abs(removed - 0.9 * sk) < 1e-9     # at 10x nine tenths of it is the speed-up's
-    assert common_start_skew(_Start(statuses, start_mode="scheduled"), tracks, epoch) == {}
-    at_1x = [_Status(x.name, x.sysid, x.t0_vehicle_s, 1.0) for x in statuses]
-    assert all(removed == 0.0 for _, removed in common_start_skew(_Start(at_1x), tracks, epoch).values())
+    assert common_start_skew(_report(statuses, start_mode="scheduled"), tracks, epoch) == {}
+    at_1x = [_status(x.name, x.sysid, x.t0_vehicle_s, 1.0) for x in statuses]
+    assert all(removed == 0.0 for _, removed in common_start_skew(_report(at_1x), tracks, epoch).values())
