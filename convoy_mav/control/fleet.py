@@ -42,10 +42,10 @@ from convoy_mav.geo import distance_m
 from convoy_mav.link.connection import DIALECT_AUTOPILOT, GroundStation
 from convoy_mav.link.errors import PrecheckError
 from convoy_mav.link.protocol import MissionClient, Timeouts
-from convoy_mav.link.start import (START_MODES, VehicleClock, _all_at_once, _arm_in_place, _prepare_one,
-                                   _start_one, _switch_to_mission, change_speed, scaled_timeouts,
+from convoy_mav.link.start import (START_MODES, VehicleClock, all_at_once, arm_in_place, prepare_one,
+                                   start_one, switch_to_mission, change_speed, scaled_timeouts,
                                    set_mission_current)
-from convoy_mav.link.upload import (AircraftMission, PlanMissions, VehicleOutcome, _run_vehicle_steps,
+from convoy_mav.link.upload import (AircraftMission, PlanMissions, VehicleOutcome, write_and_verify,
                                     load_plan_missions, resolve_mapping)
 from convoy_mav.missions.items import MissionItem
 
@@ -204,7 +204,7 @@ def _rewrite_loiter(client: MissionClient, pm: PlanMissions, am: AircraftMission
     items[c.seq] = corrected_item(items[c.seq], corr, c.a.autopilot, earth=c.a.earth)
     upload, restart = rewrite_upload(items, c.seq, c.a.autopilot)
     out = VehicleOutcome(am.name, client.sysid)
-    _run_vehicle_steps(replace(am, items=tuple(upload)), client, pm, out, 3, lambda *_: None,
+    write_and_verify(replace(am, items=tuple(upload)), client, pm, out, 3, lambda *_: None,
                        threading.Event(), 0.0)
     if out.status != "verified":
         return f"rewrite not verified: {out.reason}; vehicle holds {out.holds}"
@@ -287,20 +287,20 @@ class _Session:
         the scheduled start prepares each (ArduPlane: AUTO on the ground) and starts it later."""
         names = list(self.by_name)
         if start_mode == "common":
-            errs = _all_at_once(names, lambda n: _arm_in_place(self.clients[n], self.info(n), self.by_name[n],
+            errs = all_at_once(names, lambda n: arm_in_place(self.clients[n], self.info(n), self.by_name[n],
                                                                arm_timeout_s))
             if errs:
                 raise LinkError("; ".join(f"{n}: {e}" for n, e in errs.items()) + " (no aircraft was started; "
                                 "any that armed are still on the ground)")
             self.t0 = {n: self.clocks[n].now_s() for n in names}
-            errs = _all_at_once(names, lambda n: _switch_to_mission(self.clients[n], self.by_name[n]))
+            errs = all_at_once(names, lambda n: switch_to_mission(self.clients[n], self.by_name[n]))
             for n in names:
                 self.st[n].started, self.st[n].error = n not in errs, errs.get(n, "")
         else:
             prep_errors = []
             for n in names:
                 try:
-                    _prepare_one(self.clients[n], self.info(n), self.by_name[n])
+                    prepare_one(self.clients[n], self.info(n), self.by_name[n])
                 except ConvoyMavError as exc:
                     prep_errors.append(str(exc))
             if prep_errors:
@@ -632,7 +632,7 @@ def _monitor(ses: _Session, report: StartReport, stop: threading.Event, *, durat
                 if ses.since_t0(name) >= to_start[name]:
                     del to_start[name]
                     a = ses.by_name[name]
-                    ses.spawn(name, lambda a=a: _start_one(ses.clients[a.name], ses.info(a.name), a, arm_timeout_s),
+                    ses.spawn(name, lambda a=a: start_one(ses.clients[a.name], ses.info(a.name), a, arm_timeout_s),
                               "started")
             for name in list(to_release):
                 if st[name].started and ses.since_t0(name) >= to_release[name]:

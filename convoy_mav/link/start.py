@@ -114,17 +114,17 @@ def _arm(client: MissionClient, arm_timeout_s: float) -> None:
             time.sleep(1.0)
 
 
-def _prepare_one(client: MissionClient, info: VehicleInfo, a: Aircraft) -> None:
+def prepare_one(client: MissionClient, info: VehicleInfo, a: Aircraft) -> None:
     """Before T0: a disarmed ArduPlane is put in AUTO already (it waits on the ground), so that at
     its start time one command, the arming, starts it: one round trip less of timing error."""
     if a.autopilot == "ardupilot" and not info.armed:
         client.command(MAV_CMD_DO_SET_MODE, (1, ARDUPLANE_AUTO), "MAV_CMD_DO_SET_MODE AUTO")
 
 
-def _start_one(client: MissionClient, info: VehicleInfo, a: Aircraft, arm_timeout_s: float) -> None:
+def start_one(client: MissionClient, info: VehicleInfo, a: Aircraft, arm_timeout_s: float) -> None:
     """Start one aircraft's mission, as each autopilot expects."""
     if a.autopilot == "ardupilot":
-        # ArduPlane: in AUTO (set by _prepare_one), arming runs the mission from item 1 (takeoff);
+        # ArduPlane: in AUTO (set by prepare_one), arming runs the mission from item 1 (takeoff);
         # an aircraft already armed and flying starts it by switching to AUTO
         if info.armed:
             client.command(MAV_CMD_DO_SET_MODE, (1, ARDUPLANE_AUTO), "MAV_CMD_DO_SET_MODE AUTO")
@@ -138,7 +138,7 @@ def _start_one(client: MissionClient, info: VehicleInfo, a: Aircraft, arm_timeou
         client.command(MAV_CMD_MISSION_START, (0, 0), "MAV_CMD_MISSION_START")
 
 
-def _arm_in_place(client: MissionClient, info: VehicleInfo, a: Aircraft, arm_timeout_s: float) -> None:
+def arm_in_place(client: MissionClient, info: VehicleInfo, a: Aircraft, arm_timeout_s: float) -> None:
     """Common start, before T0: arm normally without starting the mission. A disarmed ArduPlane
     left in AUTO would take off the moment it is armed, so it is put in MANUAL first (on the
     ground, throttle at idle, it just sits)."""
@@ -149,7 +149,7 @@ def _arm_in_place(client: MissionClient, info: VehicleInfo, a: Aircraft, arm_tim
     _arm(client, arm_timeout_s)
 
 
-def _switch_to_mission(client: MissionClient, a: Aircraft) -> None:
+def switch_to_mission(client: MissionClient, a: Aircraft) -> None:
     """Common start, at T0: every armed aircraft into its mission, as an operator flicking each to
     AUTO would (ArduPlane: mode AUTO runs the mission from item 1; PX4: MISSION_START)."""
     if a.autopilot == "ardupilot":
@@ -158,7 +158,7 @@ def _switch_to_mission(client: MissionClient, a: Aircraft) -> None:
         client.command(MAV_CMD_MISSION_START, (0, 0), "MAV_CMD_MISSION_START")
 
 
-def _all_at_once(names, fn: Callable[[str], None]) -> dict[str, str]:
+def all_at_once(names, fn: Callable[[str], None]) -> dict[str, str]:
     """Run fn(name) for every name in parallel threads released together; name -> error text."""
     errors: dict[str, str] = {}
     go = threading.Event()

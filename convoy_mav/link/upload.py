@@ -364,12 +364,12 @@ def _run_vehicle(ac: AircraftMission, v, pm: PlanMissions, out: VehicleOutcome, 
                  boot_wait_s: float = 0.0) -> None:
     sent0 = getattr(v, "sent", 0)
     try:
-        _run_vehicle_steps(ac, v, pm, out, attempts, bar, abort, boot_wait_s)
+        write_and_verify(ac, v, pm, out, attempts, bar, abort, boot_wait_s)
     finally:
         out.datagrams = getattr(v, "sent", 0) - sent0
 
 
-def _run_vehicle_steps(ac: AircraftMission, v, pm: PlanMissions, out: VehicleOutcome, attempts: int,
+def write_and_verify(ac: AircraftMission, v, pm: PlanMissions, out: VehicleOutcome, attempts: int,
                        bar: Callable[[str, int, int], None], abort: threading.Event,
                        boot_wait_s: float) -> None:
     t0 = time.monotonic()
