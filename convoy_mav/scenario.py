@@ -13,9 +13,11 @@ with the dotted key, the bad value and what was expected. No planning decisions 
                min_airspeed_mps, max_airspeed_mps, takeoff
     [wind]     speed_mps, from_deg (compass, where the wind blows from)          (optional)
     [plan]     layout, direction, min_separation_m, handoff_margin_s, layer_spacing_m,
-               center_bearing_deg, flown_radius_error_m = [min, max]           (optional)
+               center_bearing_deg, flown_radius_error_m = [min, max],
+               min_vertical_separation_m                                      (optional)
     [launch]   lat_deg, lon_deg, alt_amsl_m (take-off / home; default the convoy),
-               heading_deg (compass launch heading of every aircraft)  (optional)
+               heading_deg (compass launch heading of every aircraft; default: one the plan
+               picks and states), interval_s (the crew's launch cadence)  (optional)
 """
 
 from __future__ import annotations
@@ -76,6 +78,8 @@ class PlanSpec:
     layer_spacing_m: float
     center_bearing_deg: float | None          # compass bearing convoy -> circle centre
     flown_radius_error_m: tuple[float, float] | None
+    # two aircraft are separated when horizontally >= min_separation_m OR vertically >= this
+    min_vertical_separation_m: float = 30.0
 
 
 @dataclass(frozen=True)
@@ -108,7 +112,9 @@ class LaunchSpec:
     alt_amsl_m: float
     given: bool                  # False when defaulted to the convoy position
     heading_deg: float | None = None   # compass heading every aircraft is launched on (runway,
-                                       # catapult); None: each is lined up on its own planned heading
+                                       # catapult); None: the plan picks one runway heading and says so
+    interval_s: float = 0.0      # the crew's launch cadence: aircraft k takes off k * interval_s
+                                 # after the first (0: all at T0, the lab's common start)
 
 
 @dataclass(frozen=True)
@@ -148,8 +154,8 @@ _SCHEMA = {
                  "sysids", "tracking_margin_m", "min_airspeed_mps", "max_airspeed_mps", "takeoff"},
     "wind": {"speed_mps", "from_deg"},
     "plan": {"layout", "direction", "min_separation_m", "handoff_margin_s", "layer_spacing_m",
-             "center_bearing_deg", "flown_radius_error_m"},
-    "launch": {"lat_deg", "lon_deg", "alt_amsl_m", "heading_deg"},
+             "center_bearing_deg", "flown_radius_error_m", "min_vertical_separation_m"},
+    "launch": {"lat_deg", "lon_deg", "alt_amsl_m", "heading_deg", "interval_s"},
     "autopilot": {"navl1_lim_bank_deg", "navl1_period_s", "compensate_radius", "radius_uncertainty_m",
                   "speed_uncertainty", "sitl_pitot", "sitl_earth", "roll_limit_deg",
                   "roll_time_constant_s"},
@@ -306,7 +312,9 @@ def parse_scenario(data: dict, source: str = "<dict>") -> Scenario:
                             la.number("lon_deg", lo=-180, hi=180, what=" (degrees east)"),
                             ground if launch_alt is None else launch_alt, True,
                             la.number("heading_deg", None, lo=0, hi=360, hi_open=True,
-                                      what=" (compass degrees the aircraft are launched on, 0 to <360)"))
+                                      what=" (compass degrees the aircraft are launched on, 0 to <360)"),
+                            la.number("interval_s", 0.0, lo=0, hi=3600,
+                                      what=" (seconds between one take-off and the next)"))
     else:
         launch = LaunchSpec(lat, lon, ground, False)
 
@@ -382,6 +390,7 @@ def parse_scenario(data: dict, source: str = "<dict>") -> Scenario:
         layer_spacing_m=pl.number("layer_spacing_m", 30.0, lo=0, what=" (metres)"),
         center_bearing_deg=pl.number("center_bearing_deg", None, lo=0, hi=360, hi_open=True, what=" (compass degrees)"),
         flown_radius_error_m=err,
+        min_vertical_separation_m=pl.number("min_vertical_separation_m", 30.0, lo=0, hi=1000, what=" (metres)"),
     )
     au = _Section("autopilot", data.get("autopilot", {}))
     autopilot_spec = AutopilotSpec(
