@@ -9,7 +9,29 @@ from __future__ import annotations
 
 
 class ConvoyMavError(Exception):
-    """Base of every error convoy-mav reports to a user (never shown as a traceback)."""
+    """Base of every error convoy-mav reports to a user (never shown as a traceback).
+
+    A refusal with several reasons (several aircraft, several parameters) gives them apart:
+    `ConvoyMavError(headline, reasons=[...])`, one reason per aircraft and reason. `str(exc)` is
+    still one line ("headline: reason; reason"), for logs and library users; the CLI prints the
+    headline, then each reason on its own line (`lines()`).
+    """
+
+    def __init__(self, *args, reasons=()):
+        self.reasons: tuple[str, ...] = tuple(str(r) for r in reasons)
+        self.headline: str = str(args[0]) if args else ""
+        if self.reasons:
+            args = (f"{self.headline}: " + "; ".join(self.reasons) if self.headline
+                    else "; ".join(self.reasons), *args[1:])
+        super().__init__(*args)
+
+    def lines(self) -> list[str]:
+        """The message as printed: one line, or the headline and then one line per reason when
+        there are several."""
+        if len(self.reasons) < 2:
+            return [str(self)]
+        head = self.headline or "refused"
+        return [f"{head} ({len(self.reasons)} reasons):", *self.reasons]
 
 
 class ScenarioError(ConvoyMavError, ValueError):

@@ -6,7 +6,8 @@ Each sub-command lives in its own module `convoy_mav/cli/<name>_cmd.py` that def
   run(args: argparse.Namespace) -> int   (exit code).
 They are discovered here, so adding a command touches no shared file. The CLI is thin: it
 parses, calls the library, prints, and turns every ConvoyMavError into one line on stderr
-with exit code 2 (never a traceback).
+(a refusal with several reasons: its headline, then one line per reason) with exit code 2
+(never a traceback).
 """
 
 from __future__ import annotations
@@ -71,6 +72,16 @@ def create_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def print_error(command: str, exc: ConvoyMavError, file=None) -> None:
+    """One line on stderr; a refusal with several reasons: its headline, then one indented line
+    per aircraft and reason."""
+    first, *rest = exc.lines() if hasattr(exc, "lines") else [str(exc)]
+    out = sys.stderr if file is None else file
+    print(f"convoy-mav {command}: error: {first}", file=out)
+    for line in rest:
+        print(f"  {line}", file=out)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = create_parser()
     args = parser.parse_args(argv)
@@ -80,7 +91,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args._run(args) or 0)
     except ConvoyMavError as exc:
-        print(f"convoy-mav {args.command}: error: {exc}", file=sys.stderr)
+        print_error(args.command, exc)
         return EXIT_USAGE
     except KeyboardInterrupt:
         print(f"convoy-mav {args.command}: interrupted", file=sys.stderr)

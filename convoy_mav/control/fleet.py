@@ -290,8 +290,8 @@ class _Session:
             errs = all_at_once(names, lambda n: arm_in_place(self.clients[n], self.info(n), self.by_name[n],
                                                                arm_timeout_s))
             if errs:
-                raise LinkError("; ".join(f"{n}: {e}" for n, e in errs.items()) + " (no aircraft was started; "
-                                "any that armed are still on the ground)")
+                raise LinkError("no aircraft was started; any that armed are still on the ground",
+                                reasons=[f"{n}: {e}" for n, e in errs.items()])
             self.t0 = {n: self.clocks[n].now_s() for n in names}
             errs = all_at_once(names, lambda n: switch_to_mission(self.clients[n], self.by_name[n]))
             for n in names:
@@ -304,7 +304,7 @@ class _Session:
                 except ConvoyMavError as exc:
                     prep_errors.append(str(exc))
             if prep_errors:
-                raise LinkError("; ".join(prep_errors) + " (no aircraft was started)")
+                raise LinkError("no aircraft was started", reasons=prep_errors)
             self.t0 = {n: self.clocks[n].now_s() for n in names}   # a delayed one starts later on it
         for n in names:
             self.st[n].t0_vehicle_s = self.t0[n]
@@ -571,7 +571,7 @@ def start_fleet(plan_dir: str | Path, connections: list[str], *, sysid_map: dict
                     f"the plan is for {a.autopilot}" for a in ft.aircraft
                     if found[a.sysid][1].autopilot != DIALECT_AUTOPILOT[a.autopilot]]
         if problems:
-            raise PrecheckError("; ".join(problems) + " (nothing was sent)")
+            raise PrecheckError("nothing was sent", reasons=problems)
         ses = _Session(gs, pm, found, ft, opts)
         report = StartReport(ses.statuses, ft.lap_s, {a.name: a.first_entry_s for a in ft.aircraft},
                              start_mode=start_mode, keep_phase=keep_phase, correct_circle=correct,

@@ -64,7 +64,8 @@ class SigningError(LinkError):
 
 
 class PrecheckError(LinkError):
-    """A check before upload failed (dialect, home distance, system-id mapping)."""
+    """A check before upload failed (dialect, home distance, system-id mapping, parameters).
+    Every reason found is in `reasons`, one per aircraft and reason (ConvoyMavError)."""
 
 
 class CommandError(LinkError):

@@ -529,7 +529,7 @@ def upload_fleet(plan_dir: str | Path, connections: list[str], *, backend: str =
         problems = _precheck(pm, mapping, vehicles, home_max_distance_m, home_timeout_s, out,
                              check_params=check_params, in_flight=in_flight)
         if problems:
-            raise PrecheckError("; ".join(problems) + " (nothing was sent)")
+            raise PrecheckError("nothing was sent", reasons=problems)
         if dry_run:
             mine = []
             for ac in pm.aircraft:

@@ -40,11 +40,15 @@ def test_upload_refuses_a_plan_the_vehicle_contradicts(tmp_path, capsys):
         before = [held(v) for v in fleet.vehicles]
         rc = main(["upload", str(pdir), *sum((["--connect", e] for e in eps), []), "--home-timeout", "5"])
         err = capsys.readouterr().err.strip().splitlines()
-        assert rc == 2 and len(err) == 1, err
-        assert "uav1 (sysid 1): NAVL1_PERIOD is 17 s on the vehicle, the plan assumed 15" in err[0]
-        assert "uav2 (sysid 2): NAVL1_PERIOD is 17 s" in err[0]
-        assert "the vehicle flies in ArduPilot SITL's spherical world, the plan was laid out on WGS-84" in err[0]
-        assert "plan again" in err[0] and "--no-param-check" in err[0] and "nothing was sent" in err[0]
+        # the headline, then one line per aircraft and reason (2 aircraft x 2 parameters)
+        assert rc == 2 and len(err) == 5, err
+        assert err[0] == "convoy-mav upload: error: nothing was sent (4 reasons):", err
+        assert all(ln.startswith("  uav") for ln in err[1:]), err
+        assert any("uav1 (sysid 1): NAVL1_PERIOD is 17 s on the vehicle, the plan assumed 15" in ln for ln in err)
+        assert any("uav2 (sysid 2): NAVL1_PERIOD is 17 s" in ln for ln in err)
+        assert any("the vehicle flies in ArduPilot SITL's spherical world, the plan was laid out on WGS-84" in ln
+                   for ln in err)
+        assert "plan again" in err[-1] and "--no-param-check" in err[-1]
         assert [held(v) for v in fleet.vehicles] == before          # nothing written
         rc = main(["upload", str(pdir), *sum((["--connect", e] for e in eps), []), "--no-param-check"])
         assert rc == 0
