@@ -572,6 +572,9 @@ def start_fleet(plan_dir: str | Path, connections: list[str], *, sysid_map: dict
                     if found[a.sysid][1].autopilot != DIALECT_AUTOPILOT[a.autopilot]]
         if problems:
             raise PrecheckError("nothing was sent", reasons=problems)
+        problems = _stand_problems(pm.plan, ft, found)
+        if problems:
+            raise PrecheckError("nothing was sent", reasons=problems)
         ses = _Session(gs, pm, found, ft, opts)
         report = StartReport(ses.statuses, ft.lap_s, {a.name: a.first_entry_s for a in ft.aircraft},
                              start_mode=start_mode, keep_phase=keep_phase, correct_circle=correct,
@@ -584,6 +587,20 @@ def start_fleet(plan_dir: str | Path, connections: list[str], *, sysid_map: dict
                      horizon_s=horizon_s if horizon_s is not None else ft.lap_s, status_period_s=status_period_s,
                      timeouts=timeouts, out=out)
     return report
+
+
+def _stand_problems(plan_doc: dict, ft, found) -> list[str]:
+    """Aircraft on the ground that do not stand where the plan's crew brief launches them, or face
+    another heading (link.launch_check); airborne ones are not judged."""
+    from convoy_mav.link.launch_check import read_stands, stand_problems
+
+    ground = {a.name: (found[a.sysid][0], a.sysid, found[a.sysid][1].compid) for a in ft.aircraft
+              if not found[a.sysid][1].armed and plan_doc.get("crew")}
+    if not ground:
+        return []
+    stands = read_stands(ground)
+    return [p for n, (lk, sid, _c) in ground.items()
+            for p in stand_problems(plan_doc, n, sid, home=stands[n][0], heading_deg=stands[n][1])]
 
 
 @contextlib.contextmanager

@@ -88,6 +88,21 @@ def _launch_heading_deg(plan) -> float | None:
     return None if h is None else float(h) % 360.0
 
 
+def launch_interval_s(plan) -> float:
+    """The crew's launch cadence, seconds (plan.launch_interval_s or [launch] interval_s; 0: all
+    at T0)."""
+    v = getattr(plan, "launch_interval_s", None)
+    if v is None:
+        v = _get(plan.scenario, "launch.interval_s", 0.0)
+    return float(v or 0.0)
+
+
+def launch_time_s(plan, ap) -> float:
+    """When aircraft `ap` starts its take-off, seconds after T0: the crew launches in aircraft
+    order, one every launch_interval_s."""
+    return launch_interval_s(plan) * int(ap.index)
+
+
 def _loiter_model(plan, k_tas: float, k_isa: float) -> LoiterModel:
     """The plan's flown-radius model (planner.loiter) at the flight altitude, flown at k_tas * EAS."""
     sc = plan.scenario
@@ -296,7 +311,7 @@ def _flight_at(plan, ap, opts: tl.Options, t_join: float, transit_alt: float,
                           direction=_sign(ap.direction), airspeed_mps=ap.airspeed_mps,
                           phase_rad=ap.phase_rad, circle_alt_m=ap.altitude_m,
                           transit_alt_m=transit_alt, t_join_s=t_join, r_m=plan.sensor_radius_m,
-                          opts=opts, entries_after_s=entries_after_s)
+                          opts=opts, entries_after_s=entries_after_s, t_launch_s=launch_time_s(plan, ap))
 
 
 def _circle_cmd_m(ap) -> float:
@@ -441,13 +456,12 @@ def build_fleet(plan, opts: tl.Options | None = None) -> Fleet:
                    if ap.autopilot == "px4" else "")
             warnings.append(f"{f.name}: reaches its staging circle {f.climb_short_m:.0f} m below its "
                             f"transit altitude and climbs there{why}")
-    if len(flights) > 1:
+    if len(flights) > 1 and launch_interval_s(plan) <= 0:
         # the timeline starts every aircraft at T0 from the one launch point; no plan can
         # separate them there, so say so instead of counting that as a separation
         warnings.append(f"all {len(flights)} aircraft leave one launch point at T0; separation is not "
-                        f"judged within {clear:.0f} m of it: launch them one at a time with the "
-                        f"release timing (`convoy-mav plan --timing release`), whose staging holds "
-                        f"absorb the launch interval")
+                        f"judged within {clear:.0f} m of it: give the crew's launch cadence "
+                        f"([launch] interval_s) to launch them one at a time")
     if abs(lap_f - plan.lap_s) > 0.01 * plan.lap_s:
         f0 = flights[0]
         warnings.append(f"flown lap {lap_f:.2f} s (true airspeed {f0.airspeed_mps:.1f} m/s, {plan.aircraft[0].autopilot} "
@@ -492,6 +506,11 @@ def build_missions(plan, *, timing: str = "mission", opts: tl.Options | None = N
     if fleet is None:
         fleet = build_fleet(plan, opts)
     opts = fleet.options
+    if timing == "release" and fleet.entry_error_s:
+        # the ground releases each hold at its exit E: what came before E no longer counts
+        fleet = replace(fleet, entry_error_s=tl.entry_error_bound_s(
+            fleet.flights, speed_frac=fleet.entry_error_speed_frac, radius_m=fleet.entry_error_radius_m,
+            wind=(opts.wind_e_mps, opts.wind_n_mps), r_m=plan.sensor_radius_m, opts=opts, from_exit=True))
     missions: dict[str, list[MissionItem]] = {}
     seqs: dict[str, dict] = {}
     for ap, f in zip(plan.aircraft, fleet.flights):
@@ -514,7 +533,7 @@ def schedule(fleet: Fleet, seqs: dict[str, dict]) -> list[dict]:
     about the convoy). With form (a) files the same times are when the hold ends by itself."""
     out = []
     for f in fleet.flights:
-        out.append({"name": f.name, "start_s": 0.0, "release_s": round(f.t_exit_s, 3),
+        out.append({"name": f.name, "start_s": round(f.t_launch_s, 3), "release_s": round(f.t_exit_s, 3),
                     "release_seq": seqs[f.name]["join"], "release_at_e_m": round(f.exit[0], 2),
                     "release_at_n_m": round(f.exit[1], 2),
                     "join_s": round(f.t_join_s, 3), "first_entry_s": round(f.entry_times_s[0], 3)

@@ -1,0 +1,107 @@
+"""A vehicle that does not stand where the plan's crew brief launches it, or faces another
+heading, is refused before anything is sent: ArduPlane climbs out on the heading it faces."""
+
+from __future__ import annotations
+
+import json
+import re
+
+import pytest
+
+from convoy_mav.cli import main
+from convoy_mav.control.fleet import start_fleet
+from convoy_mav.geo import enu2geodetic
+from convoy_mav.link.errors import PrecheckError
+from convoy_mav.link.launch_check import heading_error_deg, stand_problems
+from convoy_mav.link.upload import upload_fleet
+from convoy_mav.sim.fleet import Fleet
+
+SCENARIO = """
+name = "two"
+[convoy]
+lat_deg = -35.3524466
+lon_deg = 149.1751376
+ground_alt_m = 584.0
+[launch]
+lat_deg = -35.363262
+lon_deg = 149.165237
+alt_amsl_m = 584.0
+heading_deg = 30.0
+interval_s = 40.0
+[sensor]
+radius_m = 150.0
+[aircraft]
+count = 2
+autopilot = "ardupilot"
+airspeed_mps = 22.0
+max_bank_deg = 35.0
+altitude_m = 100.0
+"""
+
+
+@pytest.fixture(scope="module")
+def plan_dir(tmp_path_factory):
+    root = tmp_path_factory.mktemp("stand")
+    (root / "two.toml").write_text(SCENARIO)
+    assert main(["plan", str(root / "two.toml"), "--out", str(root / "plan")]) == 0
+    return root / "plan"
+
+
+def test_plan_states_the_crew_brief(plan_dir, capsys):
+    doc = json.loads((plan_dir / "plan.json").read_text())
+    crew = doc["crew"]
+    assert crew["heading_deg"] == 30.0 and crew["heading_from"] == "launch.heading_deg"
+    assert crew["interval_s"] == 40.0 and crew["order"] == ["uav1", "uav2"]
+    assert [r["launch_s"] for r in crew["launch"]] == [0.0, 40.0]
+    assert [a["launch_s"] for a in doc["aircraft"]] == [0.0, 40.0]
+    # the schedule starts each at its launch slot, and a crew-launched plan is released from its holds
+    assert [r["start_s"] for r in doc["schedule"]] == [0.0, 40.0]
+    assert doc["missions"]["timing"] == "release"
+    # the later aircraft's hold absorbs its later launch: it still joins its slot
+    for ac in doc["aircraft"]:
+        ev = {e["name"]: e["t_s"] for e in ac["timeline"]["events"]}
+        assert ev["start"] == ac["launch_s"] and ev["staging_arrive"] < ev["staging_exit"] < ev["join"]
+
+
+def test_pure_check_names_heading_and_distance():
+    doc = {"crew": {"heading_deg": 30.0, "heading_tolerance_deg": 10.0, "position_tolerance_m": 25.0,
+                    "launch": [{"name": "uav1", "lat_deg": -35.363262, "lon_deg": 149.165237}]}}
+    assert heading_error_deg(355.0, 5.0) == pytest.approx(10.0)
+    assert stand_problems(doc, "uav1", 1, home=(-35.363262, 149.165237), heading_deg=37.0) == []
+    lat, lon, _ = enu2geodetic(0.0, 200.0, 0.0, -35.363262, 149.165237, 0.0)
+    p = stand_problems(doc, "uav1", 1, home=(lat, lon), heading_deg=120.0)
+    assert len(p) == 2
+    assert re.search(r"uav1 \(sysid 1\): stands 200 m from its planned launch point", p[0])
+    assert re.search(r"faces 120 deg, the plan launches it on 30 deg \(90 deg off", p[1])
+    assert all("convoy-mav plan SCENARIO --connect" in x for x in p)
+    assert stand_problems({}, "uav1", 1, home=(lat, lon), heading_deg=120.0) == []   # no crew brief
+
+
+@pytest.mark.timeout(120)
+def test_start_refuses_a_vehicle_facing_another_heading(plan_dir, capsys):
+    # uav2 lined up 90 deg off the runway heading: refused, one line naming it; nothing is started
+    with Fleet(count=2, autopilot="ardupilot", speedup=10.0, home=(-35.363262, 149.165237, 584.0),
+               headings_deg=[30.0, 120.0]) as fleet:
+        assert upload_fleet(plan_dir, fleet.endpoints, progress=False).ok
+        with pytest.raises(PrecheckError) as exc:
+            start_fleet(plan_dir, fleet.endpoints, duration_s=5.0)
+        assert [r for r in exc.value.reasons if "uav2 (sysid 2): faces 120 deg" in r]
+        assert not [r for r in exc.value.reasons if r.startswith("uav1")]
+        argv = ["start", str(plan_dir), *sum((["--connect", e] for e in fleet.endpoints), []), "--duration", "5"]
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert "uav2 (sysid 2): faces 120 deg, the plan launches it on 30 deg" in err
+        for v in fleet.vehicles:
+            assert v.call(lambda x: x.aircraft.armed) is False
+
+
+@pytest.mark.timeout(120)
+def test_start_refuses_a_vehicle_standing_away_from_its_launch_point(plan_dir):
+    lat, lon, _ = enu2geodetic(200.0, 0.0, 0.0, -35.363262, 149.165237, 0.0)
+    with Fleet(count=2, autopilot="ardupilot", speedup=10.0, home=(lat, lon, 584.0),
+               headings_deg=[30.0, 30.0]) as fleet:
+        with pytest.raises(PrecheckError) as exc:
+            start_fleet(plan_dir, fleet.endpoints, duration_s=5.0)
+        reasons = exc.value.reasons
+        assert len(reasons) == 2 and all(re.search(r"stands 200 m from its planned launch point", r)
+                                         for r in reasons), reasons
