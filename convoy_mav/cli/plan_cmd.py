@@ -26,12 +26,24 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("scenario", metavar="SCENARIO.toml", help="scenario file (see missions/*.toml)")
     parser.add_argument("--json", action="store_true",
                         help="print the plan as one JSON object on stdout (warnings still go to stderr)")
-    parser.add_argument("--timing", choices=("mission", "release"), default="mission",
-                        help="with --out: timing offsets held inside each mission, all aircraft started "
-                        "together (default), or staging loiters released from the ground on plan.json's "
-                        "schedule (lets aircraft launch one at a time)")
+    parser.add_argument("--timing", choices=("mission", "release"), default=None,
+                        help="with --out: timing offsets held inside each mission (default without "
+                        "[launch] interval_s), or staging holds the ground releases (default with it: "
+                        "aircraft launched one at a time wait on their holds)")
+    parser.add_argument("--connect", action="append", default=[], metavar="URL",
+                        help="plan for the launch as it is: read where each vehicle stands (home), the "
+                        "heading it faces and its loiter parameters (SITL or not) from the vehicles "
+                        "(repeat per vehicle or link, e.g. tcp:127.0.0.1:5760)")
+    parser.add_argument("--ready-timeout", type=float, default=120.0, metavar="SECONDS",
+                        help="with --connect: how long to wait for the vehicles to be ready (default 120)")
     parser.add_argument("--out", metavar="DIR",
                         help="also write the plan's files (missions, plan.json, maps) into DIR")
+
+
+def default_timing(plan) -> str:
+    """"release" when the crew launches one at a time ([launch] interval_s > 0): each aircraft
+    waits on its hold and the ground releases it; else "mission" (all started together)."""
+    return "release" if getattr(plan, "launch_interval_s", 0.0) > 0 else "mission"
 
 
 def _fmt_s(v: float) -> str:
@@ -45,7 +57,8 @@ def format_plan(plan) -> str:
     if sc.description:
         lines.append(f"  {sc.description}")
     lines += [
-        f"convoy     {plan.convoy_lat_deg:.7f}, {plan.convoy_lon_deg:.7f}  ground {plan.convoy_alt_amsl_m:.1f} m AMSL",
+        f"convoy     {plan.convoy_lat_deg:.7f}, {plan.convoy_lon_deg:.7f}  ground {plan.convoy_alt_amsl_m:.1f} m AMSL"
+        + (f"  ({plan.convoy_ground_note})" if plan.convoy_ground_note else ""),
         f"launch     {plan.launch_lat_deg:.7f}, {plan.launch_lon_deg:.7f}  {plan.launch_alt_amsl_m:.1f} m AMSL",
         f"sensor     r = {plan.sensor_radius_m:.1f} m" + (
             f"  (nadir FOV {sc.sensor.fov_deg:g} deg at {sc.aircraft.altitude_m:g} m)" if sc.sensor.fov_deg else ""),
@@ -109,11 +122,39 @@ def entry_error_line(plan, fleet) -> str:
             f"[autopilot] speed_uncertainty / radius_uncertainty_m)")
 
 
+def _plan_from_vehicles(scenario, plan, args):
+    """Plan again for where the vehicles stand, the heading they face and their loiter facts;
+    say what was taken from them (stderr: stdout may be --json)."""
+    from convoy_mav.dryrun.run import scenario_with_vehicle_facts
+    from convoy_mav.export import LAUNCH_HEADING_TOLERANCE_DEG, LAUNCH_POSITION_TOLERANCE_M
+    from convoy_mav.link.survey import launch_from_stands, scenario_with_launch, survey_vehicles
+    from convoy_mav.plan import make_plan
+
+    if args.ready_timeout < 0:
+        from convoy_mav.errors import LinkError
+        raise LinkError(f"--ready-timeout {args.ready_timeout:g}: expected >= 0 s")
+    acs = [(a.name, a.sysid, a.autopilot) for a in plan.aircraft]
+    stands, facts = survey_vehicles(list(args.connect), acs, timeout_s=args.ready_timeout, out=sys.stderr)
+    lat, lon, alt, heading = launch_from_stands(stands, position_tolerance_m=LAUNCH_POSITION_TOLERANCE_M,
+                                                heading_tolerance_deg=LAUNCH_HEADING_TOLERANCE_DEG)
+    sc = scenario_with_vehicle_facts(scenario_with_launch(scenario, lat, lon, alt, heading), facts)
+    head = f"heading {sc.launch.heading_deg:.0f} deg" if sc.launch.heading_deg is not None else "no heading read"
+    print(f"convoy-mav plan: from the vehicles: launch {lat:.7f}, {lon:.7f} ({alt:.0f} m AMSL), {head}; "
+          + ", ".join(f"{n}: {f.autopilot}" + (" SITL" if f.sitl_earth or f.sitl_pitot else "")
+                      for n, f in facts.items()), file=sys.stderr)
+    return make_plan(sc)
+
+
 def run(args: argparse.Namespace) -> int:
     from convoy_mav.plan import make_plan
     from convoy_mav.scenario import load_scenario
 
-    plan = make_plan(load_scenario(args.scenario))
+    scenario = load_scenario(args.scenario)
+    plan = make_plan(scenario)
+    if args.connect:
+        plan = _plan_from_vehicles(scenario, plan, args)
+    if args.timing is None:
+        args.timing = default_timing(plan)
     # write first: a reader that stops early (`| head`) must not cost the files
     warnings = list(plan.warnings)
     if args.out:
@@ -130,6 +171,12 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(format_plan(plan))
         if args.out:
+            from convoy_mav.export import crew_brief, crew_lines
+
             print(entry_error_line(plan, fleet))
+            print("\n".join(crew_lines(crew_brief(plan, fleet))))
+            from convoy_mav.missions.separation import plan_separation
+
+            print("\n".join(plan_separation(plan, fleet).summary_lines()))
             print(f"wrote {args.out}")
     return 0

@@ -90,6 +90,7 @@ class AircraftStatus:
     error: str = ""
     flown: FlownCircle | None = None      # newest steady one-lap measurement of the flown circle
     corrections: list[CircleCorrection] = field(default_factory=list)
+    phase: str = ""                       # what it is doing (its mission item's role): climbing, holding ...
     _last: tuple[float, float] | None = None                # (t_s, distance to convoy - r)
 
 
@@ -132,15 +133,30 @@ class StartReport:
                 "corrections": [c.to_json() for c in s.corrections]}
 
 
+def phase_of(role: str, rel_alt_m: float) -> str:
+    """An aircraft's phase in words from its current mission item's role (plan.json timeline)."""
+    if role in ("home", "takeoff", "speed", "departure", "staging_arrive"):
+        return "taking off" if role in ("home", "takeoff") and rel_alt_m < 5.0 else "climbing"
+    if role == "staging":
+        return f"holding {rel_alt_m:.0f} m"
+    if role == "join":
+        return "released"
+    if role == "circle":
+        return "joined"
+    if role.startswith("land"):
+        return "landing"
+    return "en route"
+
+
 def format_status(t_s: float, statuses: list[AircraftStatus], spacing: list[str]) -> str:
     parts = [f"T0+{t_s:7.1f}s"]
     for s in statuses:
         if s.error:
             parts.append(f"{s.name}: FAILED")
         elif not s.started:
-            parts.append(f"{s.name}: waiting")
+            parts.append(f"{s.name}: on the ground")
         elif s.ahead_s is None:
-            parts.append(f"{s.name}: en route")
+            parts.append(f"{s.name}: {s.phase or 'en route'}")
         else:
             v = f" v={s.speed_cmd_mps:.1f}" if s.speed_cmd_mps is not None else ""
             parts.append(f"{s.name}: {s.ahead_s:+6.1f}s{v}")
@@ -227,6 +243,7 @@ class _Session:
 
     def __init__(self, gs: GroundStation, pm: PlanMissions, found: dict, ft: FleetTiming, opts: dict):
         self.pm, self.found, self.ft, self.o = pm, found, ft, opts
+        self._role_cache: dict[str, dict[int, str]] = {}
         self.by_name = {a.name: a for a in ft.aircraft}
         self.links = {a.name: found[a.sysid][0] for a in ft.aircraft}
         self.clocks = {a.name: VehicleClock(self.links[a.name], a.sysid, opts["time_scale"]) for a in ft.aircraft}
@@ -322,6 +339,14 @@ class _Session:
         th.start()
         self.threads.append(th)
 
+    def _roles(self, name: str) -> dict[int, str]:
+        """Mission item -> its role in the plan's timeline (takeoff, staging, join, circle ...)."""
+        if name not in self._role_cache:
+            ac = next((x for x in self.pm.plan.get("aircraft", []) if x.get("name") == name), {})
+            self._role_cache[name] = {int(it["seq"]): str(it.get("role", ""))
+                                      for it in (ac.get("timeline") or {}).get("items") or []}
+        return self._role_cache[name]
+
     # -- measuring --------------------------------------------------------------------------
     def sample(self, a: AircraftTiming, report: StartReport, correct: bool) -> bool:
         """Take the aircraft's newest position, if new; True when it is on its circle."""
@@ -335,6 +360,8 @@ class _Session:
         # on its loiter item: a transit leg may cross the circle, and must not be measured
         cur = self.links[a.name].latest(a.sysid, "MISSION_CURRENT")
         on_item = c.seq is None or (cur is not None and cur.seq >= c.seq)
+        if cur is not None:
+            s.phase = phase_of(self._roles(a.name).get(int(cur.seq), ""), pos.relative_alt / 1000.0)
         e, n = c.window.add(t_s, lat, lon, on_item)
         if on_item:
             c.alt_amsl_m = pos.alt / 1000.0

@@ -105,3 +105,41 @@ def test_start_refuses_a_vehicle_standing_away_from_its_launch_point(plan_dir):
         reasons = exc.value.reasons
         assert len(reasons) == 2 and all(re.search(r"stands 200 m from its planned launch point", r)
                                          for r in reasons), reasons
+
+
+@pytest.mark.timeout(180)
+def test_plan_connect_plans_for_where_the_vehicles_stand_and_face(tmp_path, capsys):
+    # the crew stands both aircraft 300 m east of the scenario's launch point, facing 75 deg
+    lat, lon, _ = enu2geodetic(300.0, 0.0, 0.0, -35.363262, 149.165237, 0.0)
+    (tmp_path / "two.toml").write_text(SCENARIO)
+    with Fleet(count=2, autopilot="ardupilot", speedup=10.0, home=(lat, lon, 590.0),
+               headings_deg=[75.0, 77.0]) as fleet:
+        conn = sum((["--connect", e] for e in fleet.endpoints), [])
+        assert main(["plan", str(tmp_path / "two.toml"), *conn, "--out", str(tmp_path / "p")]) == 0
+        err = capsys.readouterr().err
+        assert "from the vehicles: launch" in err and "heading 76 deg" in err
+        doc = json.loads((tmp_path / "p" / "plan.json").read_text())
+        assert doc["crew"]["heading_deg"] == 76.0
+        assert doc["launch_lat_deg"] == pytest.approx(lat, abs=1e-6)
+        assert doc["launch_alt_amsl_m"] == pytest.approx(590.0, abs=0.5)
+        # the plan now agrees with the vehicles: start's stand check passes them
+        from convoy_mav.control.fleet import _stand_problems
+        from convoy_mav.control.schedule import timing_from_plan
+        from convoy_mav.link.connection import GroundStation
+        with GroundStation(fleet.endpoints) as gs:
+            found = gs.require([1, 2], timeout_s=10.0)
+            assert _stand_problems(doc, timing_from_plan(doc, {"uav1": 1, "uav2": 2}), found) == []
+
+
+@pytest.mark.timeout(120)
+def test_plan_connect_refuses_vehicles_lined_up_on_two_headings(tmp_path, capsys):
+    (tmp_path / "two.toml").write_text(SCENARIO)
+    with Fleet(count=2, autopilot="ardupilot", speedup=10.0, home=(-35.363262, 149.165237, 584.0),
+               headings_deg=[0.0, 90.0]) as fleet:
+        conn = sum((["--connect", e] for e in fleet.endpoints), [])
+        assert main(["plan", str(tmp_path / "two.toml"), *conn, "--out", str(tmp_path / "p")]) == 2
+    err = capsys.readouterr().err
+    assert "the vehicles do not stand as one crew launches them" in err
+    assert re.search(r"uav1 \(sysid 1\): faces 0 deg, the others 45 deg", err)
+    assert re.search(r"uav2 \(sysid 2\): faces 90 deg, the others 45 deg", err)
+    assert not (tmp_path / "p").exists()
