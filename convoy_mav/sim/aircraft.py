@@ -69,13 +69,14 @@ CMD_NAV_LOITER_TO_ALT = 31
 CMD_NAV_DELAY = 93
 CMD_DO_JUMP = 177
 CMD_DO_CHANGE_SPEED = 178
+CMD_DO_LAND_START = 189
 NAV_CMD_LIMIT = 95               # MAV_CMD_NAV_LAST: ids below this are NAV commands
 
 _AP_NAMES = {CMD_NAV_WAYPOINT: "WP", CMD_NAV_LOITER_UNLIM: "LoitUnlim",
              CMD_NAV_LOITER_TURNS: "LoitTurns", CMD_NAV_LOITER_TIME: "LoitTime",
              CMD_NAV_RETURN_TO_LAUNCH: "RTL", CMD_NAV_LAND: "Land", CMD_NAV_TAKEOFF: "Takeoff",
              CMD_NAV_LOITER_TO_ALT: "LoitAltitude", CMD_NAV_DELAY: "Delay",
-             CMD_DO_JUMP: "Jump", CMD_DO_CHANGE_SPEED: "ChangeSpeed"}
+             CMD_DO_JUMP: "Jump", CMD_DO_CHANGE_SPEED: "ChangeSpeed", CMD_DO_LAND_START: "LandStart"}
 
 ARDUPILOT_DEFAULTS: dict[str, float] = {
     "WP_LOITER_RAD": 60.0,        # m; negative makes CCW the default direction
@@ -921,6 +922,10 @@ class Aircraft:
             nav.a_e, nav.a_n = self._prev_e, self._prev_n
             nav.b_e, nav.b_n, _alt = self._item_pos(seq)
             nav.alt_m = 0.0
+            # both autopilots glide from the previous waypoint's altitude to the landing point
+            # (ArduPlane AP_Landing_Slope: slope = (prev_WP alt - land alt) / distance; PX4
+            # FixedwingPositionControl: the glide slope from the approach waypoint)
+            nav.slope_from_m = self._prev_alt_m
             self._nav = nav
             return True
         if cmd == CMD_NAV_DELAY:
@@ -1077,7 +1082,7 @@ class Aircraft:
             c = 0.2 * (self._alt_target_m - s.up_m)      # TECS-like 5 s height time constant
             self._climb_cmd = min(max(c, -sink_max), climb_max)
             if kind == "land":
-                self._climb_cmd = -min(sink_max, 2.0)
+                self._climb_cmd = self._land_climb_mps(nav, sink_max)
 
     def _takeoff_tick(self, nav: _Nav) -> float:
         """Full-throttle roll, rotate at 85 % of cruise, climb at the airframe's full-throttle
@@ -1127,6 +1132,46 @@ class Aircraft:
             return 0.0
         return gd.l1_waypoint(s.east_m, s.north_m, s.vel_east_mps, s.vel_north_mps,
                               nav.a_e, nav.a_n, nav.b_e, nav.b_n, self._period(), self._damping())
+
+    def _land_climb_mps(self, nav: _Nav, sink_max: float) -> float:
+        """The glide slope from the previous waypoint's altitude to the touchdown point: its
+        sink rate at the present ground speed plus a 5 s correction toward the slope; the slope
+        goes on below ground past the point, so the aircraft touches down on it, not short."""
+        s = self._s
+        abx, aby = nav.b_e - nav.a_e, nav.b_n - nav.a_n
+        ab = math.hypot(abx, aby)
+        h0 = nav.slope_from_m if nav.slope_from_m is not None else s.up_m
+        if ab < 1.0 or h0 <= 0.0:
+            return -min(sink_max, 2.0)
+        along = ((s.east_m - nav.a_e) * abx + (s.north_m - nav.a_n) * aby) / ab
+        target = h0 * (1.0 - along / ab)
+        gs = math.hypot(s.vel_east_mps, s.vel_north_mps)
+        c = -h0 / ab * gs + 0.2 * (target - s.up_m)
+        return min(max(c, -sink_max), 0.0)
+
+    def jump_to_landing_sequence(self) -> int | None:
+        """MAV_CMD_DO_LAND_START: the DO_LAND_START item nearest the aircraft made current, in
+        AUTO (ArduPilot AP_Mission::jump_to_landing_sequence / get_landing_sequence_start: the
+        distance to the item's location, or to the next NAV item's when it has none); None when
+        the mission has no DO_LAND_START. PX4 (Navigator::run, VEHICLE_CMD_DO_LAND_START):
+        MISSION_START from its land start index, here the DO_LAND_START item."""
+        best, best_d = None, None
+        for k, it in enumerate(self._mission):
+            if it.command != CMD_DO_LAND_START or (self._ap and k == 0):
+                continue
+            pos = self._enu[k] if self._enu[k] is not None else self._next_nav_pos(k)
+            if pos is None:
+                continue
+            d = math.hypot(pos[0] - self._s.east_m, pos[1] - self._s.north_m)
+            if best_d is None or d < best_d:
+                best, best_d = k, d
+        if best is None:
+            return None
+        self._jump_left = {}
+        self._current_seq = best
+        self._set_mode("AUTO", announce=False)
+        self._start_at(best)
+        return best
 
     def _wp_reached(self, nav: _Nav) -> bool:
         s = self._s

@@ -651,6 +651,19 @@ class Vehicle:
             out = self._set_current(int(p[0]))
             ok = out and out[0].get_type() == "MISSION_CURRENT"
             return [self._ack(command, R.MAV_RESULT_ACCEPTED if ok else R.MAV_RESULT_DENIED, src)] + out
+        if command == R.MAV_CMD_DO_LAND_START:
+            if self.personality.name == "px4":
+                # Navigator::run: land start available -> MISSION_START from its index, ACCEPTED;
+                # else "planned mission landing not available", CANCELLED
+                ok = a.jump_to_landing_sequence() is not None
+                return [self._ack(command, R.MAV_RESULT_ACCEPTED if ok else R.MAV_RESULT_CANCELLED, src)] + \
+                    ([self._heartbeat(), self._mission_current()] if ok else [])
+            # ArduPlane GCS_MAVLINK_Plane::handle_command_int_packet: jump_to_landing_sequence,
+            # then mode AUTO, ACCEPTED; else FAILED (AP_Mission says why)
+            if a.jump_to_landing_sequence() is None:
+                return [self._ack(command, R.MAV_RESULT_FAILED, src), statustext(4, "Unable to start landing sequence")]
+            return [self._ack(command, R.MAV_RESULT_ACCEPTED, src), statustext(6, "Landing sequence start"),
+                    self._heartbeat(), self._mission_current()]
         if command == R.MAV_CMD_DO_CHANGE_SPEED:
             ok = a.change_speed(int(p[0]), float(p[1]), float(p[2]) if math.isfinite(p[2]) else -1.0)
             return [self._ack(command, R.MAV_RESULT_ACCEPTED if ok else R.MAV_RESULT_FAILED, src)]
