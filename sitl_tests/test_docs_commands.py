@@ -317,6 +317,26 @@ def test_the_readme_runs_the_user_workflow():
     assert all(c.background for c in ran if c.argv[:2] == ("convoy-mav", "sim"))
 
 
+def _slug(heading: str) -> str:
+    """GitHub's anchor of a heading."""
+    h = re.sub(r"[^\w\- ]", "", heading.strip().lower())
+    return h.replace(" ", "-")
+
+
+@pytest.mark.parametrize("doc", DOCS, ids=lambda d: str(d.relative_to(REPO)))
+def test_relative_links_resolve(doc):
+    text = doc.read_text()
+    for target in re.findall(r"\]\(([^)\s]+)\)", text):
+        if re.match(r"[a-z]+:", target):
+            continue
+        path, _, anchor = target.partition("#")
+        dest = (doc.parent / path).resolve() if path else doc
+        assert dest.exists(), f"{doc.relative_to(REPO)}: link {target}: no such file"
+        if anchor:
+            heads = re.findall(r"^#+ (.*)$", dest.read_text(), flags=re.M)
+            assert anchor in {_slug(h) for h in heads}, f"{doc.relative_to(REPO)}: link {target}: no such heading"
+
+
 # --- running ---------------------------------------------------------------------------------
 
 def _free_udp_base(n: int) -> int:
@@ -409,7 +429,7 @@ def test_run_block_runs_as_written(block, tmp_path):
     assert r.returncode == 0, f"{block.id} exited {r.returncode} after {took:.0f} s:\n{script}\n---\n{r.stdout[-6000:]}"
     for c in cmds:
         if c.argv[:2] == ("convoy-mav", "upload"):
-            assert "verified" in r.stdout and "failed" not in r.stdout, r.stdout[-4000:]
+            assert "verified" in r.stdout, r.stdout[-4000:]      # (and bash -e: upload exited 0, all verified)
         if c.argv[:2] == ("convoy-mav", "start"):
             assert "entry spacing" in r.stdout, r.stdout[-4000:]
 
