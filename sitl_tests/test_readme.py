@@ -1,5 +1,6 @@
 """The README's first two commands stay true: CI runs the second verbatim; the first names a real
-scenario and options the CLI accepts (the dry run itself is exercised in dryrun/test_dryrun.py)."""
+scenario and options the CLI accepts (the dry run itself is exercised in dryrun/test_dryrun.py).
+Every other command of the READMEs is walked by test_docs_commands.py."""
 
 import re
 import shlex
