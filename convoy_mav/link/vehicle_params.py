@@ -13,6 +13,7 @@ SIM_PITOT_SITL and SIM_EARTH_SITL. PX4 flies the commanded circle; nothing is re
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 
@@ -41,31 +42,158 @@ class LoiterFacts:
                 "sitl_pitot": self.sitl_pitot, "sitl_earth": self.sitl_earth}
 
 
+# Reading parameters (read_params). ArduPilot answers PARAM_REQUEST_READ of a name it does not
+# have with nothing at all (libraries/GCS_MAVLink/GCS_Param.cpp: param_io_timer returns when
+# AP_Param::find gives nullptr), and drops a request while 20 are pending (handle_param_request_read),
+# so "absent" can only be told from silence. Every name is asked at once; the answers that come
+# give the link's round trip; a name still silent GRACE_RTT_FACTOR round trips later (at least
+# GRACE_MIN_S) is asked again together with the names the vehicle did answer (the witnesses). A
+# round in which witnesses were answered and the name was not is evidence that the vehicle lacks
+# it; the witnesses' own losses measure the link. After rounds_needed such rounds (ROUNDS_MIN on a
+# clean link, more when answers are being lost) an optional name is taken as absent, and a
+# required one is an error naming it. A round in which nothing came back (the link, not the
+# vehicle) is no evidence: it is retried until timeout_s.
+GRACE_MIN_S = 0.05          # seconds: the least wait past a request before its silence counts
+GRACE_RTT_FACTOR = 2.0      # a silence counts after this many of the link's round trips
+FIRST_RETRY_S = 0.5         # seconds: the whole batch again while nothing has answered
+ROUNDS_MIN = 3              # witnessed silent rounds before a name is absent (clean link)
+ROUNDS_MAX = 16             # ... and at most this many however lossy the link looks
+WRONG_ABSENT_P = 1e-4       # accepted chance of calling a parameter absent that the vehicle has
+
+
+@dataclass
+class _Round:
+    t_sent_s: float                 # monotonic
+    names: tuple[str, ...]          # asked for the first time or again
+    witnesses: tuple[str, ...]      # answered names asked along (none: the first batch)
+    t_closed_s: float | None = None
+
+
+@dataclass
+class ParamReadStats:
+    """How a read_params went (for tests and the benchmark)."""
+
+    elapsed_s: float = 0.0
+    rounds: int = 0
+    requests: int = 0
+    round_trip_s: float | None = None   # the slowest first-request answer: the link's round trip
+    grace_s: float | None = None
+    absent: tuple[str, ...] = ()
+
+
+def rounds_needed(misses: int, trials: int) -> int:
+    """Witnessed silent rounds before a name is taken as absent, from the requests for names the
+    vehicle has that went unanswered (misses of trials): enough that a present parameter is
+    silent that often by loss alone with probability WRONG_ABSENT_P at most."""
+    q = (misses + 0.5) / (trials + 1.0)       # a loss estimate that is never 0 from few trials
+    if q >= 1.0:
+        return ROUNDS_MAX
+    return max(ROUNDS_MIN, min(ROUNDS_MAX, math.ceil(math.log(WRONG_ABSENT_P) / math.log(q))))
+
+
 def read_params(link, sysid: int, compid: int, names: tuple[str, ...], *, timeout_s: float = 5.0,
-                retry_s: float = 0.5, optional: tuple[str, ...] = ()) -> dict[str, float | None]:
-    """PARAM_REQUEST_READ each name until its PARAM_VALUE comes. A name in `optional` that the
-    vehicle does not answer for is None; any other raises PrecheckError naming it."""
-    want = set(names) | set(optional)
+                optional: tuple[str, ...] = (), stats: ParamReadStats | None = None) -> dict[str, float | None]:
+    """PARAM_REQUEST_READ of every name at once; see the notes above. A name in `optional` that the
+    vehicle lacks is None; a required one it lacks, or that is not read within `timeout_s`
+    seconds, raises PrecheckError naming it."""
+    want = tuple(dict.fromkeys((*names, *optional)))
+    required = set(names)
     got: dict[str, float | None] = {}
-    deadline = time.monotonic() + timeout_s
+    answers: dict[str, list[float]] = {}     # name -> monotonic times its PARAM_VALUEs came
+    first_sent: dict[str, float] = {}
+    sends: dict[str, int] = {}
+    silent: dict[str, int] = {n: 0 for n in want}   # witnessed rounds without its answer
+    absent: list[str] = []
+    rounds: list[_Round] = []
+    rtt: float | None = None
+    rtt_retried: float | None = None        # only answers to repeated requests: a lower bound
+    last_sent: dict[str, float] = {}
+    t0 = time.monotonic()
+    deadline = t0 + timeout_s
+
+    def ask(round_names: tuple[str, ...], witnesses: tuple[str, ...], now: float) -> None:
+        for n in (*round_names, *witnesses):
+            first_sent.setdefault(n, now)
+            last_sent[n] = now
+            sends[n] = sends.get(n, 0) + 1
+            link.send(lambda mav, n=n: mav.param_request_read_send(sysid, compid, n.encode(), -1))
+        rounds.append(_Round(now, round_names, witnesses))
+
+    def answered_in(n: str, r: _Round) -> bool:
+        return any(r.t_sent_s <= t <= (r.t_closed_s or math.inf) for t in answers.get(n, ()))
+
+    def grace() -> float:
+        t = rtt if rtt is not None else rtt_retried
+        return FIRST_RETRY_S if t is None else max(GRACE_MIN_S, GRACE_RTT_FACTOR * t)
+
+    def pending() -> tuple[str, ...]:
+        return tuple(n for n in want if n not in got and n not in absent)
+
     with link.subscribe(sysid, None, ("PARAM_VALUE",)) as box:
-        last = 0.0
-        while want - set(got):
+        ask(want, (), t0)
+        while pending():
             now = time.monotonic()
             if now >= deadline:
                 break
-            if now - last >= retry_s:
-                last = now
-                for n in sorted(want - set(got)):
-                    link.send(lambda mav, n=n: mav.param_request_read_send(sysid, compid, n.encode(), -1))
-            msg = box.get(timeout_s=0.05)
-            if msg is None:
+            r = rounds[-1]
+            close_at = r.t_sent_s + grace()
+            msg = box.get(timeout_s=max(0.0, min(close_at, deadline) - now))
+            now = time.monotonic()
+            while msg is not None:
+                pid = msg.param_id.decode() if isinstance(msg.param_id, bytes) else str(msg.param_id)
+                pid = pid.rstrip("\x00")
+                if pid in silent:
+                    answers.setdefault(pid, []).append(now)
+                    if pid not in got:
+                        got[pid] = float(msg.param_value)
+                        if sends.get(pid) == 1:          # Karn: only an unambiguous answer times the link
+                            rtt = max(rtt or 0.0, now - first_sent[pid])
+                        elif rtt is None:                # none yet: time it from its latest request
+                            rtt_retried = max(rtt_retried or 0.0, now - last_sent[pid])
+                msg = box.get(timeout_s=0.0)
+            # a round is over when its grace has passed, or when every witness has answered: the
+            # names asked ahead of them were answered before them or not at all (ArduPilot serves
+            # its queue in order, and a link keeps it)
+            done = bool(r.witnesses) and all(answered_in(n, r) for n in r.witnesses)
+            if now < r.t_sent_s + grace() and not done:
                 continue
-            pid = msg.param_id.decode() if isinstance(msg.param_id, bytes) else str(msg.param_id)
-            pid = pid.rstrip("\x00")
-            if pid in want:
-                got[pid] = float(msg.param_value)
-    missing = sorted(set(names) - set(got))
+            # the round is over: what did its silence say?
+            r.t_closed_s = now
+            witnessed = any(answered_in(n, r) for n in (r.witnesses or r.names))
+            if witnessed:
+                for n in r.names:
+                    if n not in got:
+                        silent[n] += 1
+            trials = misses = 0
+            for q in rounds:
+                if q.t_closed_s is None:
+                    continue
+                for n in (*q.names, *q.witnesses):
+                    if n in got:
+                        trials += 1
+                        misses += not answered_in(n, q)
+            need = rounds_needed(misses, trials)
+            for n in pending():
+                if silent[n] >= need:
+                    absent.append(n)
+            left = pending()
+            if not left:
+                break
+            ask(left, tuple(n for n in want if n in got), now)
+    if stats is not None:
+        stats.elapsed_s = time.monotonic() - t0
+        stats.rounds = len(rounds)
+        stats.requests = sum(sends.values())
+        stats.round_trip_s = rtt
+        stats.grace_s = grace() if (rtt or rtt_retried) is not None else None
+        stats.absent = tuple(absent)
+    lacking = [n for n in want if n in required and n in absent]
+    if lacking:
+        n = lacking[0]
+        raise PrecheckError(f"sysid {sysid}: parameter {n} not read: the vehicle answered for others but not for "
+                            f"it in {silent[n]} requests ({time.monotonic() - t0:.1f} s); expected a PARAM_VALUE "
+                            f"(this firmware may not have it)")
+    missing = [n for n in want if n in required and n not in got]
     if missing:
         raise PrecheckError(f"sysid {sysid}: parameter {missing[0]} not read within {timeout_s:g} s; "
                             "expected a PARAM_VALUE")

@@ -77,6 +77,11 @@ def _chunked_statustext(severity: int, text: str) -> list:
 
 _STATUSTEXT_ID = 0
 
+# ArduPilot's parameter reads (libraries/GCS_MAVLink/GCS_Param.cpp): param_requests holds 20
+# pending requests (one more is dropped), and send_parameter_async_replies sends 5 per call
+PARAM_REQUESTS_PENDING = 20
+PARAM_REPLIES_PER_TICK = 5
+
 
 class SimError(ConvoyMavError):
     """A fake vehicle or fleet was configured wrongly (one line, names the field)."""
@@ -217,6 +222,9 @@ class Vehicle:
         for name, value in self.personality.default_params.items():
             self.params.setdefault(name, value)
         self._texts: list = []                    # STATUSTEXTs sent on the next poll
+        self._param_requests: list[tuple[str, int]] = []   # ArduPilot: PARAM_REQUEST_READs queued
+        self._param_tick: float | None = None
+        self._param_sent_in_tick = 0
         self.mission_rejection: str | None = None  # PX4: why its feasibility check refused the mission
         capacity = cfg.capacity or int(params.get("MIS_TOTAL", self.personality.max_items_default))
         self.protocol = MissionServer(self.personality, capacity=capacity, home=self.home_item,
@@ -369,6 +377,7 @@ class Vehicle:
         self._boot_messages = []
         self._texts = []
         out.extend(self.protocol.tick(now_s))
+        out.extend(self._param_replies(now_s))
         for name, interval in self._intervals.items():
             if interval <= 0:
                 continue
@@ -547,12 +556,16 @@ class Vehicle:
         if t == "PARAM_REQUEST_LIST":
             return [self._param_value(i) for i in range(len(self.params))]
         if t == "PARAM_REQUEST_READ":
-            names = sorted(self.params)
             pid = msg.param_id if isinstance(msg.param_id, str) else msg.param_id.decode(errors="replace")
             pid = pid.rstrip("\x00")
-            if msg.param_index >= 0:
-                return [self._param_value(msg.param_index)] if msg.param_index < len(names) else []
-            return [self._param_value(names.index(pid))] if pid in self.params else []
+            if self.personality.name != "ardupilot":
+                return self._param_read(pid, msg.param_index)
+            # ArduPilot (GCS_Param.cpp handle_param_request_read): queued for its IO timer, a
+            # request dropped while PARAM_REQUESTS_PENDING are waiting; answered by poll() (the
+            # same tick: the fleet polls right after delivering) through _param_replies
+            if len(self._param_requests) < PARAM_REQUESTS_PENDING:
+                self._param_requests.append((pid, int(msg.param_index)))
+            return []
         if t == "PARAM_SET":
             pid = msg.param_id if isinstance(msg.param_id, str) else msg.param_id.decode(errors="replace")
             pid = pid.rstrip("\x00")
@@ -561,7 +574,9 @@ class Vehicle:
             self.params[pid] = float(msg.param_value)
             self.aircraft.params[pid] = float(msg.param_value)
             self._save_state()
-            return [self._param_value(sorted(self.params).index(pid))]
+            # ArduPilot announces a changed parameter with param_index -1 (GCS::send_parameter_value)
+            index = -1 if self.personality.name == "ardupilot" else sorted(self.params).index(pid)
+            return [self._param_value(sorted(self.params).index(pid), reply_index=index)]
         if t == "REQUEST_DATA_STREAM":
             return self._data_stream(msg.req_stream_id, msg.req_message_rate, msg.start_stop)
         if t == "TIMESYNC":
@@ -582,11 +597,42 @@ class Vehicle:
                 self._intervals[name] = max(1.0 / rate_hz, 0.02)
         return []
 
-    def _param_value(self, index: int):
+    def _param_value(self, index: int, reply_index: int | None = None):
+        """PARAM_VALUE of the index-th parameter (by name); `reply_index` is the param_index it
+        carries (default `index`; -1 goes out as 65535, the uint16 field's -1)."""
         names = sorted(self.params)
         name = names[index]
+        idx = index if reply_index is None else reply_index
         return mavlink.MAVLink_param_value_message(name.encode(), float(self.params[name]),
-                                                   mavlink.MAV_PARAM_TYPE_REAL32, len(names), index)
+                                                   mavlink.MAV_PARAM_TYPE_REAL32, len(names), idx & 0xFFFF)
+
+    def _param_read(self, pid: str, param_index: int) -> list:
+        """The answer to one PARAM_REQUEST_READ: nothing for a name or index it does not have
+        (ArduPilot's param_io_timer returns when AP_Param::find fails; PX4 likewise sends none).
+        ArduPilot answers a read by name with the request's param_index, -1."""
+        names = sorted(self.params)
+        if param_index >= 0:
+            return [self._param_value(param_index)] if param_index < len(names) else []
+        if pid not in self.params:
+            return []
+        i = names.index(pid)
+        return [self._param_value(i, reply_index=-1 if self.personality.name == "ardupilot" else i)]
+
+    def _param_replies(self, now_s: float) -> list:
+        """ArduPilot's queued PARAM_REQUEST_READ answers: at most PARAM_REPLIES_PER_TICK per main-loop
+        tick (send_parameter_async_replies sends up to 5 per call; its reply buffer holds 5)."""
+        if not self._param_requests:
+            return []
+        period = self.personality.main_loop_period_s
+        tick = math.floor(now_s / period) if period > 0 else now_s
+        if tick != self._param_tick:
+            self._param_tick, self._param_sent_in_tick = tick, 0
+        out = []
+        while self._param_requests and self._param_sent_in_tick < PARAM_REPLIES_PER_TICK:
+            pid, index = self._param_requests.pop(0)
+            self._param_sent_in_tick += 1
+            out.extend(self._param_read(pid, index))
+        return out
 
     def _ack(self, command: int, result: int, src) -> object:
         return mavlink.MAVLink_command_ack_message(command, result, 0, 0, src[0], src[1])
