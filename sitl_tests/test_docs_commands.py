@@ -47,6 +47,7 @@ import signal
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 import tomllib
 from dataclasses import dataclass
@@ -378,34 +379,49 @@ def substitute_ports(text: str, cmds: list[Command]) -> str:
     return pat.sub(lambda m: str(mapping.get(int(m.group(0)), m.group(0))), text)
 
 
-def _run_bash(script: str, cwd: Path, env: dict, timeout_s: float) -> subprocess.CompletedProcess:
-    """bash -e -c SCRIPT in its own process group; the whole group is killed afterwards."""
-    proc = subprocess.Popen(["bash", "-e", "-c", script], cwd=cwd, env=env, stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True, start_new_session=True)
+def _group_alive(pgid: int) -> bool:
     try:
-        out, _ = proc.communicate(timeout=timeout_s)
+        os.killpg(pgid, 0)
+        return True
+    except ProcessLookupError:
+        return False
+
+
+def _run_bash(script: str, cwd: Path, env: dict, timeout_s: float) -> tuple[subprocess.CompletedProcess, bool]:
+    """bash -e -c SCRIPT in its own process group, output to a file (a background job keeps no
+    pipe open). Returns the result and whether anything of the group was still running once
+    bash had exited (2 s grace); the whole group is killed afterwards either way."""
+    fd, name = tempfile.mkstemp(prefix="docs-bash-", suffix=".log")
+    log = Path(name)
+    with os.fdopen(fd, "w") as f:
+        proc = subprocess.Popen(["bash", "-e", "-c", script], cwd=cwd, env=env, stdout=f,
+                                stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    timed_out = False
+    try:
+        proc.wait(timeout=timeout_s)
     except subprocess.TimeoutExpired:
-        out = None
+        timed_out = True
     finally:
+        grace = time.monotonic() + (0.0 if timed_out else 2.0)
+        while _group_alive(proc.pid) and time.monotonic() < grace:
+            time.sleep(0.1)
+        left_running = _group_alive(proc.pid)
         for sig in (signal.SIGTERM, signal.SIGKILL):
-            try:
-                os.killpg(proc.pid, sig)
-            except ProcessLookupError:
+            if not _group_alive(proc.pid):
                 break
-            time.sleep(0.5)
+            os.killpg(proc.pid, sig)
+            time.sleep(1.0)
         if proc.poll() is None:
             proc.kill()
-        rest = proc.communicate()[0] if out is None else ""
-    assert out is not None, f"timed out after {timeout_s:.0f} s:\n{rest[-4000:]}"
+        proc.wait()
+        out = log.read_text()
+        log.unlink()
+    assert not timed_out, f"timed out after {timeout_s:.0f} s:\n{out[-4000:]}"
     deadline = time.monotonic() + 10.0  # nothing of the group is left (killed ones reaped by init)
-    while True:
-        try:
-            os.killpg(proc.pid, 0)
-        except ProcessLookupError:
-            break
+    while _group_alive(proc.pid):
         assert time.monotonic() < deadline, "a process the block started is still running"
         time.sleep(0.2)
-    return subprocess.CompletedProcess(proc.args, proc.returncode, out, "")
+    return subprocess.CompletedProcess(proc.args, proc.returncode, out, ""), left_running
 
 
 def _venv_env() -> dict:
@@ -424,14 +440,28 @@ def test_run_block_runs_as_written(block, tmp_path):
     cmds = [c for ln in lines(block) for c in _commands_of(block, ln, ln)]
     script = substitute_ports(block.text, cmds)
     t0 = time.monotonic()
-    r = _run_bash(script, tmp_path, _venv_env(), RUN_TIMEOUT_S)
+    r, left_running = _run_bash(script, tmp_path, _venv_env(), RUN_TIMEOUT_S)
     took = time.monotonic() - t0
     assert r.returncode == 0, f"{block.id} exited {r.returncode} after {took:.0f} s:\n{script}\n---\n{r.stdout[-6000:]}"
+    assert not left_running, f"{block.id} leaves a process running (stop what it starts, e.g. kill %1)"
     for c in cmds:
         if c.argv[:2] == ("convoy-mav", "upload"):
             assert "verified" in r.stdout, r.stdout[-4000:]      # (and bash -e: upload exited 0, all verified)
         if c.argv[:2] == ("convoy-mav", "start"):
             assert "entry spacing" in r.stdout, r.stdout[-4000:]
+
+
+def test_a_block_that_fails_leaves_no_process_behind(tmp_path):
+    """bash -e stops at the failing command; the fake vehicle it left running is killed with
+    the process group (_run_bash asserts that nothing of the group is left)."""
+    text = "convoy-mav sim --vehicles 2 --port 14610 &\nsleep 2\nfalse\nkill %1\n"
+    block = Block(tmp_path / "README.md", 0, True, text)
+    cmds = [c for ln in lines(block) for c in _commands_of(block, ln, ln)]
+    script = substitute_ports(text, cmds)
+    assert "14610" not in script
+    t0 = time.monotonic()
+    r, left_running = _run_bash(script, tmp_path, _venv_env(), 30)
+    assert r.returncode != 0 and left_running and time.monotonic() - t0 < 20
 
 
 def _sitl_var(c: Command) -> str:
@@ -453,5 +483,5 @@ def test_sitl_command_runs_when_its_sitl_is_given(cmd):
         pytest.skip("the lab's SITL runs need root (private network namespace)")
     # the README's line, with the path it gives replaced by the environment's
     line = re.sub(rf"\b{var}=\S+", f"{var}={shlex.quote(os.environ[var])}", cmd.line)
-    r = _run_bash(line, REPO, _venv_env(), 6 * 3600 - 60)
+    r, _ = _run_bash(line, REPO, _venv_env(), 6 * 3600 - 60)
     assert r.returncode == 0, f"{cmd.block.id}: {line}\n---\n{r.stdout[-6000:]}"
