@@ -92,7 +92,7 @@ class Command:
 def blocks(doc: Path) -> list[Block]:
     text = doc.read_text()
     out = []
-    for i, m in enumerate(re.finditer(r"(?:^(<!-- docs-test: run -->)\n)?^```sh\n(.*?)^```", text, flags=re.S | re.M)):
+    for i, m in enumerate(re.finditer(rf"(?:^({re.escape(RUN_MARK)})\n)?^```sh\n(.*?)^```", text, flags=re.S | re.M)):
         out.append(Block(doc, i, bool(m.group(1)), m.group(2)))
     return out
 

@@ -67,6 +67,18 @@ class PymavlinkVehicle:
             return None
         return msg.latitude / 1e7, msg.longitude / 1e7, msg.altitude / 1000.0
 
+    def readiness(self):
+        """What has been heard about its GPS fix, home and pre-arm checks (link.ready; no I/O)."""
+        from convoy_mav.link.ready import readiness
+
+        return readiness(self.link, self.sysid)
+
+    def ask(self, state) -> None:
+        """Ask (no wait) for what `state` lacks and the vehicle does not stream (link.ready)."""
+        from convoy_mav.link.ready import LinkProbe
+
+        LinkProbe(self.link, self.sysid, self.info.compid).ask(state)
+
     def armed(self) -> bool | None:
         """HEARTBEAT base_mode's MAV_MODE_FLAG_SAFETY_ARMED (None: no HEARTBEAT heard yet)."""
         hb = self.link.latest(self.sysid, "HEARTBEAT")
@@ -176,6 +188,20 @@ class MavsdkVehicle:
                 return h.latitude_deg, h.longitude_deg, h.absolute_altitude_m
             time.sleep(0.1)
         return None
+
+    def readiness(self):
+        """Its home as MAVSDK telemetry has it (link.ready.Readiness; MAVSDK asks by itself)."""
+        from convoy_mav.link.ready import Readiness
+
+        try:
+            h = self.telemetry.home()
+            home = not math.isnan(h.latitude_deg) and not (h.latitude_deg == 0 and h.longitude_deg == 0)
+        except Exception:       # no telemetry from the system yet
+            home = False
+        return Readiness(fix=home, home=home, prearm=None)
+
+    def ask(self, state) -> None:
+        """MAVSDK requests HOME_POSITION itself: nothing to send."""
 
     def armed(self) -> bool | None:
         """MAVSDK telemetry's armed state (None: not known)."""

@@ -236,56 +236,81 @@ def _gps_note(v) -> str:
 
 def _wait_homes(pm: PlanMissions, mapping: dict[str, int], vehicles: dict, timeout_s: float,
                 out) -> dict[str, tuple[float, float, float] | None]:
-    """Each vehicle's home, all asked in parallel; a vehicle that has none yet (just powered on,
-    no GPS fix) is waited for up to `timeout_s` seconds, with one status line when the wait
-    starts and one when its home arrives."""
-    homes: dict[str, tuple[float, float, float] | None] = {}
-    lock = threading.Lock()
-    t0 = time.monotonic()
+    """Each vehicle's home, through the one readiness wait (link.ready.wait_ready, need "home"),
+    all vehicles at once; a vehicle that has none yet (just powered on, no GPS fix) is waited for
+    up to `timeout_s` seconds, with one status line when the wait starts (after HOME_FIRST_TRY_S
+    without one) and one when its home arrives."""
+    from convoy_mav.link.ready import wait_ready
+
+    waited: dict[str, str] = {}
+
+    def status(name: str, s, elapsed_s: float) -> str | None:
+        if s.home:
+            return f"{name}: home position received after {elapsed_s:.1f} s" if name in waited else None
+        if timeout_s <= 0 or (elapsed_s < HOME_FIRST_TRY_S and name not in waited):
+            return None
+        if name not in waited:
+            waited[name] = (f"{name}: waiting for a home position ({s.gps_note()}); up to {timeout_s:g} s "
+                            f"(--home-timeout)")
+        return waited[name]
+
+    probes = {ac.name: vehicles[mapping[ac.name]] for ac in pm.aircraft}
     # at least 3 s in all: on a lossy link each request is a coin toss (20 % loss each way:
     # 0.64), so fewer tries failed about 1 run in 20
-    deadline = t0 + max(timeout_s, 3.0)
-
-    def say(text: str) -> None:
-        with lock:
-            print(text, file=out, flush=True)
-
-    def one(ac: AircraftMission) -> None:
-        v = vehicles[mapping[ac.name]]
-        h = v.home(timeout_s=HOME_FIRST_TRY_S)
-        waited = False
-        while h is None and time.monotonic() < deadline:
-            if not waited and timeout_s > 0:
-                say(f"{ac.name}: waiting for a home position ({_gps_note(v)}); up to {timeout_s:g} s "
-                    f"(--home-timeout)")
-            waited = True
-            h = v.home(timeout_s=max(0.5, min(HOME_RETRY_S, deadline - time.monotonic())))
-        if waited and h is not None and timeout_s > 0:
-            say(f"{ac.name}: home position received after {time.monotonic() - t0:.1f} s")
-        homes[ac.name] = h
-
-    threads = [threading.Thread(target=one, args=(ac,), name=f"upload home {ac.name}", daemon=True)
-               for ac in pm.aircraft]
-    for t in threads:
-        t.start()
-    for t in threads:
-        t.join()
-    return homes
+    states = wait_ready(probes, need="home", timeout_s=max(timeout_s, 3.0), out=out, status=status,
+                        raise_on_timeout=False, request_period_s=HOME_RETRY_S)
+    return {name: (probes[name].home() if s.home else None) for name, s in states.items()}
 
 
-def _param_problems(pm: PlanMissions, mapping: dict[str, int], vehicles: dict, homes: dict) -> list[str]:
+class _ParamReads:
+    """Every ArduPlane's loiter parameters read at once, one thread per vehicle, while the home
+    wait goes on; result() waits for them and raises the first PrecheckError in plan order."""
+
+    def __init__(self, pm: PlanMissions, mapping: dict[str, int], vehicles: dict):
+        from convoy_mav.link.vehicle_params import ARDUPILOT_PARAMS, OPTIONAL_PARAMS
+
+        self.values: dict[str, dict | BaseException] = {}
+        self.threads = []
+        for ac in pm.aircraft:
+            v = vehicles[mapping[ac.name]]
+            if ac.autopilot != "ardupilot" or not hasattr(v, "params"):
+                continue
+
+            def read(name=ac.name, v=v):
+                try:
+                    self.values[name] = v.params(ARDUPILOT_PARAMS, OPTIONAL_PARAMS)
+                except BaseException as exc:      # handed to the caller's thread in result()
+                    self.values[name] = exc
+
+            t = threading.Thread(target=read, name=f"upload params {ac.name}", daemon=True)
+            self.threads.append(t)
+            t.start()
+
+    def result(self) -> dict[str, dict]:
+        for t in self.threads:
+            t.join()
+        for v in self.values.values():
+            if isinstance(v, BaseException):
+                raise v
+        return self.values
+
+
+def _param_problems(pm: PlanMissions, mapping: dict[str, int], vehicles: dict, homes: dict,
+                    params: dict[str, dict] | None = None) -> list[str]:
     """What the plan assumed about how each ArduPlane flies a loiter (NAVL1_LIM_BANK, NAVL1_PERIOD,
-    field elevation, SITL) that the vehicle contradicts (link.vehicle_params)."""
-    from convoy_mav.link.vehicle_params import ARDUPILOT_PARAMS, OFFER, OPTIONAL_PARAMS, facts_from, mismatches
+    field elevation, SITL) that the vehicle contradicts (link.vehicle_params). `params`: what
+    _ParamReads read (read now if not given)."""
+    from convoy_mav.link.vehicle_params import OFFER, facts_from, mismatches
 
+    if params is None:
+        params = _ParamReads(pm, mapping, vehicles).result()
     problems = []
     for ac in pm.aircraft:
-        v = vehicles[mapping[ac.name]]
-        if ac.autopilot != "ardupilot" or not hasattr(v, "params"):
+        if ac.name not in params:
             continue
+        v = vehicles[mapping[ac.name]]
         home = homes.get(ac.name)
-        facts = facts_from(ac.name, v.sysid, ac.autopilot, v.params(ARDUPILOT_PARAMS, OPTIONAL_PARAMS),
-                           home[2] if home else None)
+        facts = facts_from(ac.name, v.sysid, ac.autopilot, params[ac.name], home[2] if home else None)
         problems += [f"{ac.name} (sysid {v.sysid}): {m}" for m in mismatches(pm.plan, facts)]
     if problems:
         problems[-1] += f" ({OFFER})"
@@ -317,14 +342,16 @@ def _precheck(pm: PlanMissions, mapping: dict[str, int], vehicles: dict, home_ma
             continue
         if launch is not None and home_max_distance_m > 0:
             check_home.append(ac)
+    # the parameters are read while the homes are waited for: both at once, every vehicle at once
+    reads = _ParamReads(pm, mapping, vehicles) if check_params and not problems else None
+    homes = {}
+    if check_home:
+        homes = _wait_homes(PlanMissions(pm.plan_dir, pm.plan, tuple(check_home)), mapping, vehicles,
+                            home_timeout_s, out if out is not None else sys.stdout)
+    if reads is not None:
+        problems += _param_problems(pm, mapping, vehicles, homes, reads.result())
     if not check_home:
-        if check_params and not problems:
-            problems += _param_problems(pm, mapping, vehicles, {})
         return problems
-    homes = _wait_homes(PlanMissions(pm.plan_dir, pm.plan, tuple(check_home)), mapping, vehicles,
-                        home_timeout_s, out if out is not None else sys.stdout)
-    if check_params and not problems:
-        problems += _param_problems(pm, mapping, vehicles, homes)
     for ac in check_home:
         v = vehicles[mapping[ac.name]]
         home = homes.get(ac.name)
