@@ -36,6 +36,10 @@ GCS_SYSID = 255
 WORDS_KEPT = 50             # STATUSTEXT / EVENT texts remembered per vehicle
 GCS_COMPID = 190                      # MAV_COMP_ID_MISSIONPLANNER, what GCSs use
 MAV_TYPE_GCS = 6
+MAV_COMP_ID_AUTOPILOT1 = 1
+MAV_CMD_REQUEST_MESSAGE = 512
+MSG_ID_HEARTBEAT = 0
+HEARTBEAT_ASK_S = 0.2                 # seconds between asks for the HEARTBEAT of a sysid not heard
 MAV_AUTOPILOT_INVALID = 8
 MAV_AUTOPILOT_ARDUPILOTMEGA = 3
 MAV_AUTOPILOT_PX4 = 12
@@ -410,18 +414,30 @@ class GroundStation:
 
     def discover(self, sysids: Iterable[int] = (), count: int | None = None,
                  timeout_s: float = 5.0) -> dict[int, tuple[Link, VehicleInfo]]:
-        """Wait for heartbeats from `sysids` (or `count` vehicles) on any link."""
+        """Wait for heartbeats from `sysids` (or `count` vehicles) on any link. A sysid not
+        heard yet is asked for its HEARTBEAT (MAV_CMD_REQUEST_MESSAGE 0, which ArduPilot and the
+        fake vehicles answer at once) every HEARTBEAT_ASK_S: a vehicle's own heartbeat comes
+        once a second, so waiting for it costs up to a second per command."""
         want = set(sysids)
         deadline = time.monotonic() + timeout_s
+        asked = -1e9
         while True:
             have = self.vehicles()
             if want and want <= set(have) and (count is None or len(have) >= count):
                 return have
             if not want and count is not None and len(have) >= count:
                 return have
-            if time.monotonic() >= deadline:
+            now = time.monotonic()
+            if now >= deadline:
                 return have
-            time.sleep(0.05)
+            if want and now - asked >= HEARTBEAT_ASK_S:
+                asked = now
+                for link in self.links:
+                    for s in sorted(want - set(have)):
+                        link.send(lambda mav, s=s: mav.command_long_send(
+                            s, MAV_COMP_ID_AUTOPILOT1, MAV_CMD_REQUEST_MESSAGE, 0, MSG_ID_HEARTBEAT,
+                            0, 0, 0, 0, 0, 0))
+            time.sleep(0.01)
 
     def require(self, sysids: Iterable[int], timeout_s: float = 5.0) -> dict[int, tuple[Link, VehicleInfo]]:
         """Like discover, but a LinkError naming each silent sysid (and a signing hint)."""
