@@ -47,17 +47,28 @@ class _Parser(argparse.ArgumentParser):
         self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
 
 
-def _commands():
+def _commands(only: str | None = None):
+    """The command modules, in ORDER; `only`: just the module of that command when its file is
+    `<only>_cmd.py` and says NAME = only (None: every one). Importing one module, not all, keeps
+    a command's start-up to what it uses (`upload` does not import the planner's numpy users)."""
     import convoy_mav.cli as pkg
 
-    mods = []
-    for info in pkgutil.iter_modules(pkg.__path__):
-        if info.name.endswith("_cmd"):
-            mods.append(importlib.import_module(f"convoy_mav.cli.{info.name}"))
+    names = [info.name for info in pkgutil.iter_modules(pkg.__path__) if info.name.endswith("_cmd")]
+    if only is not None and f"{only}_cmd" in names:
+        mod = importlib.import_module(f"convoy_mav.cli.{only}_cmd")
+        if mod.NAME == only:
+            return [mod]
+    mods = [importlib.import_module(f"convoy_mav.cli.{n}") for n in names]
     return sorted(mods, key=lambda m: (getattr(m, "ORDER", 100), m.NAME))
 
 
-def create_parser() -> argparse.ArgumentParser:
+def _command_of(argv: Sequence[str]) -> str | None:
+    """The sub-command `argv` runs, if its first word names one (options first: None)."""
+    return argv[0] if argv and re.fullmatch(r"[a-z][a-z0-9_]*", argv[0]) else None
+
+
+def create_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The parser of every command, or (`only`) of that one command alone."""
     parser = _Parser(
         prog="convoy-mav",
         description="Plan, export, upload and dry-run MAVLink missions that keep a stationary "
@@ -65,7 +76,7 @@ def create_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"convoy-mav {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    for mod in _commands():
+    for mod in _commands(only):
         p = sub.add_parser(mod.NAME, help=mod.HELP, description=getattr(mod, "DESCRIPTION", mod.HELP))
         mod.add_arguments(p)
         p.set_defaults(_run=mod.run)
@@ -83,7 +94,8 @@ def print_error(command: str, exc: ConvoyMavError, file=None) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = create_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = create_parser(_command_of(argv))
     args = parser.parse_args(argv)
     if not getattr(args, "_run", None):
         parser.print_help()
