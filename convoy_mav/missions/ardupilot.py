@@ -14,6 +14,14 @@ Facts used (checked in ArduPilot source, see ../shared/reference/mavlink-facts.m
 - DO_CHANGE_SPEED p1 = 0 (airspeed), p2 m/s (accepted within AIRSPEED_MIN..MAX), p3 = -1.
 - Frames accepted: 0, 2 (DO items; on a NAV item ArduPlane would read it as absolute), 3, 5, 6,
   10/11 (terrain builds). convoy-mav writes 6 for positions and 2 for DO items.
+- The way home (missions/landing.py), after the protection loiter (NAV_LOITER_UNLIM, never left
+  by itself): DO_LAND_START, then waypoints at the aircraft's own layer, the final approach fix
+  and NAV_LAND at the launch point. The ground lands it with the command MAV_CMD_DO_LAND_START:
+  ArduPlane GCS_MAVLINK_Plane::handle_command_int_packet calls AP_Mission::
+  jump_to_landing_sequence (the DO_LAND_START item nearest the aircraft made current, "Landing
+  sequence start") and sets mode AUTO; ACCEPTED, or FAILED ("Unable to start landing sequence")
+  when the mission has none. DO_LAND_START keeps a location (AP_Mission::stored_in_location),
+  used to pick the nearest one; it carries the first waypoint's, in frame 6.
 """
 
 from __future__ import annotations
@@ -22,16 +30,19 @@ import math
 
 from convoy_mav.errors import MissionError
 from convoy_mav.missions import commands as C
+from convoy_mav.missions.landing import LAND_APPROACH_ALT_M, landing_route
 from convoy_mav.missions.items import (FRAME_GLOBAL, FRAME_GLOBAL_RELATIVE_ALT_INT, FRAME_MISSION,
                                        MissionItem, deg_to_e7)
 
 NAME = "ardupilot"
 HOME_SEQ = 0
 NAV_TAKEOFF = C.NAV_TAKEOFF
+NAV_LAND = C.NAV_LAND
+DO_LAND_START = 189
 FRAMES_NAV = {0, 3, 5, 6, 10, 11}
 FRAMES_DO = {0, 2, 3, 5, 6}
 COMMANDS = {C.NAV_WAYPOINT, C.NAV_LOITER_UNLIM, C.NAV_LOITER_TURNS, C.NAV_LOITER_TIME, C.NAV_TAKEOFF,
-            C.NAV_LOITER_TO_ALT, C.DO_CHANGE_SPEED, 20, 21, 177, 183}
+            C.NAV_LOITER_TO_ALT, C.DO_CHANGE_SPEED, 20, C.NAV_LAND, 177, 183, DO_LAND_START}
 command_name = C.command_name
 
 
@@ -122,4 +133,15 @@ def build(plan, ap, f, opts, *, timing: str = "mission") -> tuple[list[MissionIt
     x, y = C.enu_to_e7(plan, *f.circle_command_center)
     where["circle"] = add(command=C.NAV_LOITER_UNLIM, frame=rel, param3=sign * f.circle_cmd_radius_m,
                           x=x, y=y, z=C.q(f.circle_alt_m))
+    # the way home, never reached by itself: `convoy-mav land` jumps here (MAV_CMD_DO_LAND_START)
+    route = landing_route(plan, f)
+    x, y = C.enu_to_e7(plan, *route.transit)
+    add(command=DO_LAND_START, frame=rel, x=x, y=y, z=C.q(route.layer_m))
+    add(command=C.NAV_WAYPOINT, frame=rel, x=x, y=y, z=C.q(route.layer_m))
+    x, y = C.enu_to_e7(plan, *route.entry)
+    add(command=C.NAV_WAYPOINT, frame=rel, x=x, y=y, z=C.q(route.layer_m))
+    x, y = C.enu_to_e7(plan, *route.approach)
+    where["land_approach"] = add(command=C.NAV_WAYPOINT, frame=rel, x=x, y=y, z=C.q(LAND_APPROACH_ALT_M))
+    x, y = C.enu_to_e7(plan, *route.touchdown)
+    where["land"] = add(command=C.NAV_LAND, frame=rel, x=x, y=y, z=0.0)
     return items, where

@@ -31,6 +31,7 @@ import math
 
 from convoy_mav.errors import MissionError
 from convoy_mav.missions import commands as C
+from convoy_mav.missions.landing import LAND_APPROACH_ALT_M, LAND_GLIDE_DEG, landing_route
 from convoy_mav.missions.items import FRAME_GLOBAL_RELATIVE_ALT_INT, FRAME_MISSION, MissionItem
 
 NAME = "px4"
@@ -45,8 +46,6 @@ command_name = C.command_name
 NAV_LAND = C.NAV_LAND
 
 LAND_ANGLE_MAX_DEG = 5.0        # FW_LND_ANG default (fw_mode_manager_params.c)
-LAND_GLIDE_DEG = 4.0            # the approach's glide slope: a degree inside the limit
-LAND_APPROACH_ALT_M = 30.0      # approach waypoint altitude above home, metres
 
 
 def has_position(command: int) -> bool:
@@ -120,7 +119,14 @@ def build(plan, ap, f, opts, *, timing: str = "mission") -> tuple[list[MissionIt
     x, y = C.enu_to_e7(plan, *f.circle_command_center)
     where["circle"] = add(command=C.NAV_LOITER_UNLIM, frame=rel, param3=sign * f.circle_cmd_radius_m,
                           param4=NAN, x=x, y=y, z=C.q(f.circle_alt_m))
-    # the landing PX4's feasibility check demands; never reached (the loiter above is unlimited)
+    # the landing PX4's feasibility check demands; never reached by itself (the loiter above is
+    # unlimited): `convoy-mav land` makes the first item after the loiter current
+    # (MISSION_SET_CURRENT), the way home at the aircraft's own layer (missions/landing.py)
+    route = landing_route(plan, f)
+    x, y = C.enu_to_e7(plan, *route.transit)
+    add(command=C.NAV_WAYPOINT, frame=rel, param4=NAN, x=x, y=y, z=C.q(route.layer_m))
+    x, y = C.enu_to_e7(plan, *route.entry)
+    add(command=C.NAV_WAYPOINT, frame=rel, param4=NAN, x=x, y=y, z=C.q(route.layer_m))
     (ae, an), (le, ln) = landing_points(f)
     x, y = C.enu_to_e7(plan, ae, an)
     where["land_approach"] = add(command=C.NAV_WAYPOINT, frame=rel, param4=NAN, x=x, y=y,
