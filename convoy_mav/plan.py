@@ -32,7 +32,7 @@ from convoy_mav.planner import (
     wind_vector_mps,
 )
 from convoy_mav.planner.loiter import LoiterModel, eas2tas_isa, loiter_model, store_float_m, store_whole_m
-from convoy_mav.scenario import Scenario
+from convoy_mav.scenario import Scenario, ground_note
 
 MAX_FLEET = 64
 # Flown-minus-commanded loiter radius seen in real ArduPlane SITL flights (data/arduplane/README.md).
@@ -139,6 +139,15 @@ class Plan:
     roll_limit_deg: float = 45.0          # ROLL_LIMIT_DEG, RLL2SRV_TCONST: where a loiter lies in wind
     roll_time_constant_s: float = 0.5
     loiter_note: str = ""                 # commanded vs expected-flown radius, said in `plan`
+    # where convoy_alt_amsl_m came from: "convoy.ground_alt_m" (given), or when not given the
+    # launch ground: "launch.alt_amsl_m", "default" (0 m, no launch altitude either) or
+    # "vehicles' home" (the dry run planned again with the vehicles' home altitude)
+    convoy_ground_from: str = "convoy.ground_alt_m"
+
+    @property
+    def convoy_ground_note(self) -> str:
+        """How the convoy's ground was chosen, in words ("" when the scenario gave it)."""
+        return ground_note(self.convoy_ground_from)
 
     @property
     def continuous(self) -> bool:
@@ -166,6 +175,11 @@ def _jsonable(v):
     if isinstance(v, float):
         return v if math.isfinite(v) else None
     return v
+
+
+def _range_m(lo_hi: tuple[float, float]) -> str:
+    """[min, max] as the scenario writes it (not a Python tuple)."""
+    return f"[{lo_hi[0]:g}, {lo_hi[1]:g}]"
 
 
 def _bearing_deg(gamma_rad: float) -> float:
@@ -255,7 +269,7 @@ def _sized(sc: Scenario, r: float, R: float, gamma: float, we: float, wn: float)
         if n > MAX_FLEET:
             raise PlanError(f"no fleet of up to {MAX_FLEET} aircraft meets plan.handoff_margin_s = "
                             f"{pl.handoff_margin_s:g} s and plan.flown_radius_error_m = "
-                            f"{pl.flown_radius_error_m} with r = {r:.1f} m, R = {R:.1f} m")
+                            f"{_range_m(pl.flown_radius_error_m)} with r = {r:.1f} m, R = {R:.1f} m")
 
 
 def make_plan(sc: Scenario) -> Plan:
@@ -315,7 +329,7 @@ def make_plan(sc: Scenario) -> Plan:
         if pc.slack_s < pl.handoff_margin_s - 1e-9:
             why.append(f"handoff slack {pc.slack_s:.2f} s is below plan.handoff_margin_s {pl.handoff_margin_s:g} s")
         if pl.flown_radius_error_m is not None:
-            why.append(f"plan.flown_radius_error_m = {list(pl.flown_radius_error_m)} may not be met")
+            why.append(f"plan.flown_radius_error_m = {_range_m(pl.flown_radius_error_m)} may not be met")
         warnings.append(f"too few aircraft for the margins asked: {k} of the {n_req} needed; they cover "
                         f"continuously at the commanded radius but " + "; ".join(why or ["with less margin"]))
 
@@ -397,8 +411,9 @@ def make_plan(sc: Scenario) -> Plan:
             commanded_radius_m=cmd, expected_flown_radius_m=mod.flown_m(cmd)))
     low = min(p.altitude_m for p in planes)
     if low <= 0:
-        raise ScenarioError("aircraft.altitude_m", f"{ac.altitude_m:g} m above the convoy's ground puts the "
-                            f"aircraft {low:.1f} m relative to the launch point; expected above it")
+        raise ScenarioError("aircraft.altitude_m", f"{ac.altitude_m:g} m above the convoy's ground "
+                            f"({h0:.1f} m AMSL, {sc.convoy.ground_from}) puts the aircraft {low:.1f} m relative "
+                            f"to the launch point ({sc.launch.alt_amsl_m:.1f} m AMSL); expected above it")
     if low < MIN_RELATIVE_ALT_M:
         warnings.append(f"aircraft fly only {low:.1f} m above the launch point")
     if pl.layout == "rotated" and sc.sensor.fov_deg is not None and k > 1:
@@ -425,7 +440,7 @@ def make_plan(sc: Scenario) -> Plan:
         loiter_eas2tas=model0.eas2tas, loiter_tas_mps=model0.tas_mps,
         navl1_lim_bank_deg=au.navl1_lim_bank_deg, navl1_period_s=au.navl1_period_s, sitl_pitot=au.sitl_pitot,
         sitl_earth=au.sitl_earth, roll_limit_deg=au.roll_limit_deg, roll_time_constant_s=au.roll_time_constant_s,
-        loiter_note=note)
+        loiter_note=note, convoy_ground_from=sc.convoy.ground_from)
 
 
 def _wind_report(sc: Scenario, r: float, R: float, gamma: float, we: float, wn: float, n_req: int) -> WindReport:

@@ -4,7 +4,8 @@ A scenario says what operators know: where the convoy is, what the camera sees, 
 fly, the wind, and planning preferences. Every bad value raises ScenarioError(field, message)
 with the dotted key, the bad value and what was expected. No planning decisions are made here.
 
-    [convoy]   lat_deg, lon_deg, ground_alt_m (AMSL, optional)
+    [convoy]   lat_deg, lon_deg, ground_alt_m (AMSL, optional: the launch ground, i.e.
+               launch.alt_amsl_m, else 0 m; said in the plan as convoy_ground_from)
     [sensor]   radius_m  or  fov_deg (full cone angle of a nadir camera, uses aircraft.altitude_m)
     [aircraft] count, airspeed_mps (true airspeed: times over the ground follow TAS, and ArduPlane
                SITL at 684 m flew AIRSPEED_CRUISE 22 m/s, an EAS, as about 23.5 m/s TAS),
@@ -35,11 +36,32 @@ LAYOUTS = ("shared", "rotated")
 DIRECTIONS = ("cw", "ccw")
 
 
+# Where the convoy's ground altitude came from (ConvoySpec.ground_from, plan.json convoy_ground_from)
+GROUND_GIVEN = "convoy.ground_alt_m"       # given in the scenario
+GROUND_LAUNCH = "launch.alt_amsl_m"        # not given: the launch ground, as the scenario gives it
+GROUND_DEFAULT = "default"                 # neither given: 0 m (the launch defaults to it too)
+GROUND_VEHICLES = "vehicles' home"         # not given: the launch ground the vehicles report
+                                           # (the dry run plans again with their home altitude)
+
+
+def ground_note(ground_from: str) -> str:
+    """How the convoy's ground was chosen, in words ("" when the scenario gave it)."""
+    if ground_from == GROUND_LAUNCH:
+        return "convoy.ground_alt_m not given: the launch ground (launch.alt_amsl_m)"
+    if ground_from == GROUND_DEFAULT:
+        return ("convoy.ground_alt_m not given: the launch ground; launch.alt_amsl_m not given either: 0 m, "
+                "which `dryrun --connect` replaces with the vehicles' home")
+    if ground_from == GROUND_VEHICLES:
+        return "convoy.ground_alt_m not given: the launch ground, the vehicles' home altitude"
+    return ""
+
+
 @dataclass(frozen=True)
 class ConvoySpec:
     lat_deg: float
     lon_deg: float
     ground_alt_m: float          # AMSL of the ground at the convoy
+    ground_from: str = GROUND_GIVEN   # GROUND_*: given, or the launch ground when not
 
 
 @dataclass(frozen=True)
@@ -304,9 +326,12 @@ def parse_scenario(data: dict, source: str = "<dict>") -> Scenario:
     la_given = "launch" in data
     la = _Section("launch", data["launch"]) if la_given else None
     launch_alt = la.number("alt_amsl_m", None, lo=-500, hi=9000, what=" (metres above sea level)") if la else None
+    # not given: the launch ground (the vehicles' home when the dry run plans with it)
     ground = cv.number("ground_alt_m", launch_alt if launch_alt is not None else 0.0,
                        lo=-500, hi=9000, what=" (metres above sea level)")
-    convoy = ConvoySpec(lat, lon, ground)
+    ground_from = (GROUND_GIVEN if cv.has("ground_alt_m") else
+                   GROUND_LAUNCH if launch_alt is not None else GROUND_DEFAULT)
+    convoy = ConvoySpec(lat, lon, ground, ground_from)
     if la:
         launch = LaunchSpec(la.number("lat_deg", lo=-90, hi=90, what=" (degrees north)"),
                             la.number("lon_deg", lo=-180, hi=180, what=" (degrees east)"),

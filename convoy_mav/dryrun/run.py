@@ -21,6 +21,7 @@ from typing import TextIO
 
 from convoy_mav.errors import PlanError
 from convoy_mav.fileio import atomic_replace_dir
+from convoy_mav.scenario import GROUND_GIVEN, GROUND_VEHICLES, ground_note
 
 PLAN_SUBDIR = "plan"
 TLOG_NAME = "telemetry.tlog"
@@ -181,7 +182,12 @@ def scenario_with_vehicle_facts(scenario, facts: dict):
     sc = dataclasses.replace(scenario, autopilot=au)
     homes = [f.home_alt_amsl_m for f in vals if f.home_alt_amsl_m is not None]
     if homes and abs(sum(homes) / len(homes) - scenario.launch.alt_amsl_m) > 10.0:
-        sc = dataclasses.replace(sc, launch=dataclasses.replace(sc.launch, alt_amsl_m=sum(homes) / len(homes)))
+        home = sum(homes) / len(homes)
+        sc = dataclasses.replace(sc, launch=dataclasses.replace(sc.launch, alt_amsl_m=home))
+        if scenario.convoy.ground_from != GROUND_GIVEN:
+            # the convoy's ground was not given: it is the launch ground, which the vehicles say
+            sc = dataclasses.replace(sc, convoy=dataclasses.replace(sc.convoy, ground_alt_m=home,
+                                                                   ground_from=GROUND_VEHICLES))
     return sc
 
 
@@ -197,6 +203,9 @@ def _fly(tmp: Path, plan_dir: Path, plan_doc: dict, options: DryRunOptions, *, l
     log(f"dry run: {len(sysids)} x {autopilot}, R {plan_doc['turn_radius_m']:.1f} m, "
         f"r {plan_doc['sensor_radius_m']:.1f} m, lap {plan_doc['lap_s']:.1f} s; flying to t = {window[1]:.0f} s "
         f"on {where}, {options.start} start")
+    note = ground_note(plan_doc.get("convoy_ground_from", GROUND_GIVEN))
+    if note:
+        log(f"convoy ground {float(plan_doc['convoy_alt_amsl_m']):.1f} m AMSL ({note})")
     if options.connect:
         return _fly_on(tmp, plan_dir, plan_doc, list(options.connect), window, options, "connected",
                        log=log, status=status, replan=replan)
@@ -238,14 +247,22 @@ def _fly_on(tmp: Path, plan_dir: Path, plan_doc: dict, endpoints: list[str], win
     differ = sorted({m for f in facts.values() for m in mismatches(plan_doc, f)})
     if differ:
         if replan is None:
-            log("vehicles differ from the plan directory's assumptions (flown as it is): " + "; ".join(differ))
+            log("vehicles differ from the plan directory's assumptions (flown as it is):")
+            for d in differ:
+                log(f"  {d}")
         else:
-            log("planned again with what the vehicles say: " + "; ".join(differ))
+            log("planned again with what the vehicles say:")
+            for d in differ:
+                log(f"  {d}")
             replan(plan_dir, facts)
             plan_doc, _m = read_plan_dir(plan_dir)
             window = _window(plan_doc, options.laps, options.settle_laps)
             t_from, t_to = window
+            if plan_doc.get("convoy_ground_from") == GROUND_VEHICLES:
+                log(f"  convoy ground {float(plan_doc['convoy_alt_amsl_m']):.1f} m AMSL "
+                    f"({ground_note(GROUND_VEHICLES)})")
         flown["plan_vs_vehicles"] = differ
+        flown["replanned"] = replan is not None
     # the vehicles' loiter facts were read above (and planned for, or said); not again
     # a degraded link needs longer to hear every vehicle again after the previous session closed
     # (a fake vehicle answers the last ground socket it heard until the new one gets through)
