@@ -70,6 +70,9 @@ _positive = _bounded(float, lambda v: v > 0, "a number > 0")
 _count = _bounded(int, lambda v: 1 <= v <= 250, "a whole number 1..250")
 _port = _bounded(int, lambda v: 1024 <= v <= 65535, "a UDP port 1024..65535")
 
+# --home LAT,LON without an altitude: sea level (the default home's 584 m belongs to CMAC only)
+HOME_ALT_DEFAULT_M = 0.0
+
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--vehicles", type=_count, default=1, metavar="N", help="number of vehicles (default 1)")
@@ -87,7 +90,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--signing-key", metavar="KEY",
                    help="MAVLink 2 signing: 64 hex digits or a passphrase (SHA-256, as MAVProxy)")
     p.add_argument("--home", type=_home, default=None, metavar="LAT,LON[,ALT]",
-                   help="home of every vehicle (default ArduPilot SITL's CMAC, 584 m AMSL)")
+                   help="home of every vehicle, ALT in metres above sea level (without ALT: 0 m; "
+                   "without --home: ArduPilot SITL's CMAC field, 584 m AMSL)")
     p.add_argument("--state-dir", metavar="DIR", help="keep each vehicle's mission and params here")
     p.add_argument("--airborne", action="store_true", help="start in the air, loitering")
     p.add_argument("--boot-s", type=_bounded(float, lambda v: 0 <= v <= 3600, "seconds 0..3600"), default=0.0,
@@ -99,9 +103,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from convoy_mav.sim.fleet import DEFAULT_HOME, Fleet
 
-    home = DEFAULT_HOME
+    home, home_note = DEFAULT_HOME, "ArduPilot SITL's CMAC field, no --home given"
     if args.home is not None:
-        home = (args.home[0], args.home[1], args.home[2] if len(args.home) == 3 else DEFAULT_HOME[2])
+        # a place without an altitude is at sea level, not at CMAC's 584 m wherever it is
+        home = (args.home[0], args.home[1], args.home[2] if len(args.home) == 3 else HOME_ALT_DEFAULT_M)
+        home_note = "from --home" if len(args.home) == 3 else \
+            f"--home gave no altitude: {HOME_ALT_DEFAULT_M:g} m; give LAT,LON,ALT for another"
     if not args.shared_port and args.port + args.vehicles - 1 > 65535:
         raise ConvoyMavError(f"--port: {args.port} + {args.vehicles} vehicles runs past 65535")
     fleet = Fleet(count=args.vehicles, autopilot=args.autopilot, base_port=args.port,
@@ -119,6 +126,7 @@ def run(args: argparse.Namespace) -> int:
             print(f"{args.vehicles} fake {args.autopilot} vehicle(s), speed-up {args.speedup:g}"
                   + (", signed" if args.signing_key else "")
                   + (f", booting for {args.boot_s:g} s (no GPS fix, no home)" if args.boot_s else "") + "; Ctrl-C to stop")
+            print(f"home {home[0]:.7f}, {home[1]:.7f}, {home[2]:.1f} m AMSL ({home_note})")
             for fv in fleet.vehicles:
                 print(f"sysid {fv.sysid:3d}  {fv.endpoint}   (MAVSDK: udpout://127.0.0.1:{fv.port})")
             sys.stdout.flush()
