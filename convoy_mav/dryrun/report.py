@@ -17,6 +17,7 @@ from convoy_mav.dryrun.coverage import measure_coverage
 from convoy_mav.dryrun.track import circle_stats, roll_start_s
 from convoy_mav.fileio import atomic_write_bytes, atomic_write_text
 from convoy_mav.geo import earth_of
+from convoy_mav.scenario import GROUND_GIVEN, ground_note
 
 # A plan that claims continuous coverage passes when the measured window is at least this
 # covered: one telemetry sample period of rounding at the edges of a pass, nothing more.
@@ -80,8 +81,9 @@ def analyse(plan_doc: dict, *, upload, start, tracks: dict, window: tuple[float,
     continuous = bool(plan_doc.get("continuous", plan_doc["covered_fraction"] >= 1.0))
     rep: dict = {
         "scenario": plan_doc.get("scenario_source"),
-        "options": {k: getattr(options, k) for k in ("speedup", "laps", "loss", "duplicate", "reorder",
-                                                     "backend", "timing", "seed", "start")}
+        "options": {k: getattr(options, k) for k in ("speedup", "laps", "settle_laps", "loss", "duplicate",
+                                                     "reorder", "backend", "timing", "seed", "start")
+                    if hasattr(options, k)}
                    | {"keep_phase": getattr(options, "keep_phase_effective", options.keep_phase)}
                    | ({"speedup": None} if getattr(options, "connect", ()) else {}),   # theirs, measured
         "planned": {
@@ -90,6 +92,9 @@ def analyse(plan_doc: dict, *, upload, start, tracks: dict, window: tuple[float,
             "flown_lap_s": flown_lap, "dwell_s": plan_doc["dwell_s"], "covered_fraction": plan_doc["covered_fraction"],
             "handoff_slack_s": plan_doc["handoff_slack_s"],
             "radius_error_m": [plan_doc.get("radius_error_min_m"), plan_doc.get("radius_error_max_m")],
+            "convoy_ground_alt_amsl_m": plan_doc.get("convoy_alt_amsl_m"),
+            "convoy_ground_from": plan_doc.get("convoy_ground_from", GROUND_GIVEN),
+            "launch_alt_amsl_m": plan_doc.get("launch_alt_amsl_m"),
         },
         "window_s": [t_from, t_to],
         "upload": [{"aircraft": o.name, "sysid": o.sysid, "status": o.status, "reason": o.reason,
@@ -232,6 +237,56 @@ def _num(v, fmt: str = ".2f", none: str = "unbounded") -> str:
     return none if v is None else format(v, fmt)
 
 
+def _fig(v, decimals: int = 2, unit: str = "", *, none: str = "-", signed: bool = False) -> str:
+    """A figure as report.md shows it: rounded to `decimals`, with its unit, never -0.00; None
+    (not measured, or unbounded as plan.json writes it) is `none`; infinity is "unbounded"."""
+    if v is None:
+        return none
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    x = float(v)
+    if math.isinf(x):
+        return "unbounded"
+    x = round(x, decimals) + 0.0          # + 0.0: -0.0 becomes 0.0
+    text = f"{x:+.{decimals}f}" if signed else f"{x:.{decimals}f}"
+    return f"{text} {unit}" if unit else text
+
+
+def _pct(p) -> str:
+    return "-" if p is None else f"{100 * float(p):g} %"
+
+
+def _option_rows(opts: dict) -> list[tuple[str, str]]:
+    """The dry run's options as (option, value with unit) rows: no Python reprs."""
+    o = dict(opts)
+    rows = []
+    if "speedup" in o:
+        v = o.pop("speedup")
+        rows.append(("speed-up", "the vehicles' own clock (measured)" if v is None
+                     else f"{float(v):g}x (vehicle seconds per wall second)"))
+    if "laps" in o:
+        laps = float(o.pop("laps"))
+        settle = o.pop("settle_laps", None)
+        rows.append(("coverage window", f"{laps:g} lap{'' if laps == 1 else 's'}"
+                     + (f", after {float(settle):g} settle lap{'' if settle == 1 else 's'}" if settle is not None
+                        else "")))
+    faults = [(k, o.pop(k)) for k in ("loss", "duplicate", "reorder") if k in o]
+    if faults:
+        rows.append(("link faults", ", ".join(f"{k} {_pct(v)}" for k, v in faults)))
+    names = {"backend": "upload backend", "timing": "timing", "start": "start", "keep_phase": "phase keeping",
+             "seed": "random seed"}
+    words = {"timing": {"mission": "mission (offsets held in the missions)",
+                        "release": "release (staging loiters released from the ground)"},
+             "keep_phase": {True: "on (airspeed)", False: "off"}}
+    for k, v in sorted(o.items(), key=lambda kv: kv[0] == "seed"):     # the seed last
+        shown = words.get(k, {}).get(v) if isinstance(v, (str, bool)) else None
+        if shown is None:
+            shown = ("yes" if v else "no") if isinstance(v, bool) else ("-" if v is None else
+                                                                           f"{v:g}" if isinstance(v, float) else str(v))
+        rows.append((names.get(k, k.replace("_", " ")), shown))
+    return rows
+
+
 def _flown_lines(flown: dict | None) -> list[str]:
     """Which vehicles flew and how they were started."""
     if not flown:
@@ -246,6 +301,11 @@ def _flown_lines(flown: dict | None) -> list[str]:
     for name, v in (flown.get("ready") or {}).items():
         lines.append(f"- {name}: sysid {v['sysid']}, {v['autopilot']} (MAV_TYPE {v['mav_type']}) on {v['link']}, "
                      f"ready to arm, armed normally")
+    differ = flown.get("plan_vs_vehicles") or []
+    if differ:
+        lines.append("- planned again with what the vehicles say:" if flown.get("replanned", True) else
+                     "- flown as it is; the vehicles differ from the plan directory's assumptions:")
+        lines += [f"  - {d}" for d in differ]
     return lines
 
 
@@ -277,40 +337,73 @@ def _skew_lines(rep: dict) -> list[str]:
                f"would have flown, {k['spread_left_s']:.3f} s apart" if x > 1.0 else ")")]
 
 
+def _plan_lines(p: dict) -> list[str]:
+    lo, hi = (p.get("radius_error_m") or [None, None])[:2]
+    margin = (f"R {_fig(lo, 1, signed=True)} to {_fig(hi, 1, 'm', signed=True)}" if lo is not None and hi is not None
+              else "none (not continuous even at the commanded radius)")
+    flown_lap = p.get("flown_lap_s")
+    lap = _fig(p["lap_s"], 2, "s") + (f" (flown {_fig(flown_lap, 2, 's')})"
+                                      if flown_lap is not None and abs(flown_lap - p["lap_s"]) >= 0.005 else "")
+    lines = [f"- {p['n_aircraft']} aircraft ({p['n_required']} required), R {_fig(p['turn_radius_m'], 1, 'm')}, "
+             f"r {_fig(p['sensor_radius_m'], 1, 'm')}, lap {lap}, "
+             f"dwell {_fig(p['dwell_s'], 2, 's', none='unbounded (one circle covers)')} per lap",
+             f"- expected coverage {p['covered_fraction']:.1%}, handoff slack "
+             f"{_fig(p['handoff_slack_s'], 2, 's', none='unbounded (one circle covers)')}, "
+             f"flown-radius margin {margin}"]
+    if p.get("convoy_ground_alt_amsl_m") is not None:
+        note = ground_note(p.get("convoy_ground_from", GROUND_GIVEN))
+        lines.append(f"- convoy ground {_fig(p['convoy_ground_alt_amsl_m'], 1, 'm')} AMSL"
+                     + (f" ({note})" if note else "")
+                     + (f", launch {_fig(p['launch_alt_amsl_m'], 1, 'm')} AMSL" if p.get("launch_alt_amsl_m") is not None
+                        else ""))
+    return lines
+
+
+def _table(head: list[str], rows: list[list[str]]) -> list[str]:
+    return ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)] + ["| " + " | ".join(r) + " |" for r in rows]
+
+
 def report_markdown(rep: dict) -> str:
     p = rep["planned"]
-    lines = [f"# Dry run: {rep.get('scenario')}", "",
+    lines = [f"# Dry run: {rep.get('scenario') or '(plan directory)'}", "",
              f"**{'PASS' if rep['passed'] else 'FAIL'}**", "",
-             "## Plan", "",
-             f"- {p['n_aircraft']} aircraft ({p['n_required']} required), R {p['turn_radius_m']:.1f} m, "
-             f"r {p['sensor_radius_m']:.1f} m, lap {p['lap_s']:.2f} s, dwell {_num(p['dwell_s'])} s per lap",
-             f"- expected coverage {p['covered_fraction']:.1%}, handoff slack {_num(p['handoff_slack_s'])} s, "
-             f"flown-radius margin {p['radius_error_m']} m",
-             f"- options: {rep['options']}", *_flown_lines(rep.get("flown")), *_in_flight_lines(rep), "", "## Upload", "",
-             "| aircraft | sysid | result | attempts | time s | detail |", "|---|---|---|---|---|---|"]
-    for u in rep["upload"]:
-        lines.append(f"| {u['aircraft']} | {u['sysid']} | {u['status']} | {u['attempts']} | {u['elapsed_s']} | "
-                     f"{u['reason'] or u['holds']} |")
+             "## Plan", "", *_plan_lines(p), "",
+             "### Options", "", *_table(["option", "value"], [list(r) for r in _option_rows(rep["options"])]),
+             *_flown_lines(rep.get("flown")), *_in_flight_lines(rep), "", "## Upload", "",
+             *_table(["aircraft", "sysid", "result", "attempts", "time s", "detail"],
+                     [[u["aircraft"], str(u["sysid"]), u["status"], str(u["attempts"]), _fig(u["elapsed_s"], 2),
+                       u["reason"] or u["holds"] or "-"] for u in rep["upload"]])]
     if "coverage" in rep:
         c = rep["coverage"]
+        sp = c["entry_spacing_s"]
+        est = c["continuous_from_s"]
+        spacing = (f"{_fig(sp['min'], 2)}-{_fig(sp['max'], 2, 's')}" if sp.get("min") is not None
+                   else "not measured, fewer than two entries")
         lines += ["", f"## Coverage, plan time {rep['window_s'][0]:.1f}-{rep['window_s'][1]:.1f} s", "",
-                  f"- continuous coverage established at {c['continuous_from_s']} s after T0 "
-                  f"(planned from {c['planned_continuous_from_s']} s; the window starts after a settle lap)",
-                  f"- measured {c['covered_fraction']:.2%}, longest gap {c['longest_gap_s']} s, "
-                  f"{len(c['gaps'])} gaps, smallest handoff overlap {c['min_handoff_overlap_s']} s",
-                  f"- entry spacing {c['entry_spacing_s']['min']}-{c['entry_spacing_s']['max']} s "
-                  f"(planned {c['entry_spacing_s']['planned']} s)", "",
-                  f"- slots: common offset {rep['timing']['common_slot_offset_s']} s from the timeline; "
-                  f"handoff slack {_num(rep['timing']['handoff_slack_s'])} s", *_skew_lines(rep), "",
-                  "| aircraft | slot error s (relative) | passes | dwell s | flown radius m (min-max) "
-                  "| planned R m | commanded m | dir | centre off m |", "|---|---|---|---|---|---|---|---|---|"]
+                  (f"- continuous coverage established at {_fig(est, 1, 's')} after T0" if est is not None
+                   else "- continuous coverage never established")
+                  + f" (planned from {_fig(c['planned_continuous_from_s'], 1, 's')}; the window starts after a settle lap)",
+                  f"- measured {c['covered_fraction']:.2%}, longest gap {_fig(c['longest_gap_s'], 2, 's')}, "
+                  f"{len(c['gaps'])} gaps, smallest handoff overlap "
+                  f"{_fig(c['min_handoff_overlap_s'], 2, 's', none='none (no handoff)')}",
+                  f"- entry spacing {spacing} (planned {_fig(sp['planned'], 2, 's')})", "",
+                  f"- slots: common offset {_fig(rep['timing']['common_slot_offset_s'], 2, 's', signed=True)} from "
+                  f"the timeline; handoff slack "
+                  f"{_fig(rep['timing']['handoff_slack_s'], 2, 's', none='unbounded (one circle covers)')}",
+                  *_skew_lines(rep), ""]
+        rows = []
         for a in rep["aircraft"]:
             f = a.get("flown") or {}
-            lines.append(f"| {a['aircraft']} | {a.get('slot_error_s')} ({a.get('relative_slot_error_s')}) | "
-                         f"{a.get('passes_in_window')} | {a.get('mean_dwell_s')} | "
-                         f"{f.get('mean_radius_m')} ({f.get('min_radius_m')}-{f.get('max_radius_m')}) | "
-                         f"{f.get('planned_radius_m')} | {f.get('commanded_radius_m')} | {f.get('direction')} | "
-                         f"{f.get('center_offset_m')} |")
+            slot = "-" if a.get("slot_error_s") is None else \
+                f"{_fig(a['slot_error_s'], 2, signed=True)} ({_fig(a.get('relative_slot_error_s'), 2, signed=True)})"
+            radius = "-" if not f else \
+                f"{_fig(f['mean_radius_m'], 2)} ({_fig(f['min_radius_m'], 2)}-{_fig(f['max_radius_m'], 2)})"
+            cmd = f.get("commanded_radius_m")
+            rows.append([a["aircraft"], slot, str(a.get("passes_in_window", "-")), _fig(a.get("mean_dwell_s"), 2),
+                         radius, _fig(f.get("planned_radius_m"), 2), "-" if cmd is None else f"{float(cmd):g}",
+                         f.get("direction") or "-", _fig(f.get("center_offset_m"), 2)])
+        lines += _table(["aircraft", "slot error s (relative)", "passes", "dwell s", "flown radius m (min-max)",
+                         "planned R m", "commanded m", "dir", "centre off m"], rows)
     if rep["failures"]:
         lines += ["", "## Failures", ""] + [f"- {x}" for x in rep["failures"]]
     return "\n".join(lines) + "\n"
