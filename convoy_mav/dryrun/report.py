@@ -404,6 +404,9 @@ def report_markdown(rep: dict) -> str:
                          f.get("direction") or "-", _fig(f.get("center_offset_m"), 2)])
         lines += _table(["aircraft", "slot error s (relative)", "passes", "dwell s", "flown radius m (min-max)",
                          "planned R m", "commanded m", "dir", "centre off m"], rows)
+    if rep.get("landing"):
+        from convoy_mav.control.land import landing_markdown
+        lines += landing_markdown(rep["landing"])
     if rep["failures"]:
         lines += ["", "## Failures", ""] + [f"- {x}" for x in rep["failures"]]
     return "\n".join(lines) + "\n"

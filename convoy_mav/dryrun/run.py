@@ -49,6 +49,8 @@ class DryRunOptions:
     start: str = "scheduled"         # "scheduled" (this tool's start) | "common" (all to AUTO at once)
     ready_timeout_s: float = 300.0   # wall seconds to wait for --connect vehicles to be ready to arm
     sim_params: dict[str, float] = field(default_factory=dict)   # fake fleet: parameters at boot
+    land: bool = False               # after the window, land every aircraft (control.land), reported
+    land_interval_s: float | None = None   # between two landings (None: the plan's crew interval)
 
     def check(self) -> None:
         if not (self.speedup > 0 and math.isfinite(self.speedup)):
@@ -283,13 +285,27 @@ def _fly_on(tmp: Path, plan_dir: Path, plan_doc: dict, endpoints: list[str], win
                          arm_timeout_s=60.0 if options.connect else 10.0,
                          position_rate_hz=options.position_hz * (1.0 if options.connect else options.speedup),
                          horizon_s=options.phase_horizon_laps * flown_lap_s(plan_doc))
+        landing = _land(plan_dir, endpoints, options, rec, status, hear_s, log) if options.land else None
         epoch_s = rec.epoch_us / 1e6
     tracks = read_tlog(tmp / TLOG_NAME)
     rep, enu = analyse(plan_doc, upload=up, start=st, tracks=tracks, window=window, options=options,
                        epoch_s=epoch_s)
     rep["flown"] = flown
+    if landing is not None:
+        from convoy_mav.control.land import landing_verdict
+        landing_verdict(rep, landing)
     write_report(tmp, rep, enu, plan_doc)
     return rep
+
+
+def _land(plan_dir: Path, endpoints: list[str], options: DryRunOptions, rec, status, hear_s: float, log):
+    """The end of the watch: `convoy-mav land`'s code, on the same vehicles, in the same tlog."""
+    from convoy_mav.control.land import land_fleet
+
+    log("landing: one at a time at the crew's interval")
+    return land_fleet(plan_dir, endpoints, interval_s=options.land_interval_s, on_message=rec,
+                      discover_timeout_s=hear_s, out=status if status is not None else io.StringIO(),
+                      position_rate_hz=options.position_hz * (1.0 if options.connect else options.speedup))
 
 
 def _meet_vehicles(endpoints: list[str], plan_doc: dict, options: DryRunOptions, log) -> tuple[dict, dict]:

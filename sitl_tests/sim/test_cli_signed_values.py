@@ -32,10 +32,11 @@ def _first_endpoint(proc, timeout_s=10.0) -> str | None:
 
 @pytest.mark.timeout(40)
 @pytest.mark.parametrize("home, lat, lon, alt", [
-    ("-35.363262,149.165237", -35.363262, 149.165237, 584.0),      # ArduPilot SITL's CMAC: south, east
+    ("-35.363262,149.165237", -35.363262, 149.165237, 0.0),        # ArduPilot SITL's CMAC: south, east
+                                                                    # (no altitude given: 0 m AMSL)
     ("-33.447487,-70.673676,520", -33.447487, -70.673676, 520.0),  # Santiago: south, west
-    ("-0.5,-78.5", -0.5, -78.5, 584.0),                             # both signs, short form
-    ("47.397742,-122.3", 47.397742, -122.3, 584.0),                 # north, west
+    ("-0.5,-78.5", -0.5, -78.5, 0.0),                               # both signs, short form
+    ("47.397742,-122.3", 47.397742, -122.3, 0.0),                   # north, west
 ])
 def test_sim_home_in_any_hemisphere_without_equals_sign(home, lat, lon, alt):
     port = free_udp_port()
