@@ -2,6 +2,7 @@
 
     python -m convoy_mav.link.bench [--counts 1,5,20] [--losses 0,0.2] [--items 10]
                                     [--autopilot ardupilot] [--backends pymavlink,upload,mavsdk,mavproxy]
+    python -m convoy_mav.link.bench --command-only [--command-repeats 5] [--code-root DIR]
 
 Rows, all against the same fake vehicles (convoy_mav.sim.fleet, loopback UDP, wall-clock
 protocol timers), each timing every vehicle in parallel from the first message to the last
@@ -18,6 +19,11 @@ COMMAND_LONG -> COMMAND_ACK on the same fake vehicles.
 
 Then the lossy-link target (`loss_target`): one vehicle at 20 % loss each way within 3x the
 clean time, and at most 2x the clean case's datagrams sent per delivered item.
+
+With --command-only, the whole-command target instead (`command_target`; `python -m
+convoy_mav.bench` runs it too): `convoy-mav upload` as a new process, parameter check on, to 1
+and 20 fake vehicles on a clean link, within 1 s and 1.5 s (median wall time; CPU time and load
+average beside it, the CPU being shared).
 """
 
 from __future__ import annotations
@@ -252,6 +258,111 @@ def round_trip_s(fleet, samples: int = 40) -> float:
         return statistics.median(times) if times else float("nan")
 
 
+# The whole `convoy-mav upload` command (a new process: imports, discovery, readiness, the
+# parameter check, backup, upload, verify), parameter check on, on a clean link (issue 19)
+COMMAND_TARGET_S = {1: 1.0, 20: 1.5}
+
+
+def _command_plan_dir(root: Path, sysids: list[int], autopilot: str, n: int, tag: int) -> Path:
+    """A plan directory for these sysids whose plan.json carries what the parameter check
+    compares, at the fake ArduPlane's values (so the check reads everything and passes)."""
+    import json
+
+    plan = root / f"plan-{len(sysids)}-{tag}"
+    plan.mkdir(parents=True)
+    items = bench_mission(autopilot, n, tag)
+    ac = []
+    for s in sysids:
+        (plan / f"uav{s}.waypoints").write_text(waypoints.dumps(items))
+        ac.append({"name": f"uav{s}", "sysid": s, "autopilot": autopilot,
+                   "files": {"waypoints": f"uav{s}.waypoints", "qgc_plan": f"uav{s}.plan"}})
+    doc = {"launch_lat_deg": HOME[0], "launch_lon_deg": HOME[1], "launch_alt_amsl_m": HOME[2],
+           "navl1_lim_bank_deg": 0.0, "navl1_period_s": 15.0, "roll_limit_deg": 45.0,
+           "roll_time_constant_s": 0.5, "sitl_pitot": False, "sitl_earth": False, "aircraft": ac}
+    (plan / "plan.json").write_text(json.dumps(doc))
+    return plan
+
+
+def _timed_process(argv: list[str], env: dict | None = None) -> tuple[float, float, int, str]:
+    """(wall s, CPU s of the child, exit code, last stderr line) of one process."""
+    import resource
+
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    proc = subprocess.run(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    wall = time.perf_counter() - t0
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
+    err = (proc.stderr.strip().splitlines() or [""])[-1]
+    return wall, cpu, proc.returncode, err
+
+
+def command_target(counts=(1, 20), repeats: int = 5, n: int = 10, autopilot: str = "ardupilot",
+                   param_check_off: bool = True, code_root: str | None = None) -> tuple[list[str], bool]:
+    """The whole `convoy-mav upload` command as a user runs it (`python -m convoy_mav upload DIR
+    --connect ...` in a new process, timed from spawn to exit) to 1 and 20 fake vehicles on a
+    clean link, each run a new mission (so it backs up, writes and verifies), parameter check
+    on (and off, for comparison); plus the interpreter and import floor (`--help` of upload
+    parses with everything upload imports). Target: median wall time within COMMAND_TARGET_S.
+    Wall time is shared-CPU time: the CPU seconds and the load average are printed beside it.
+    `code_root`: time the command of another source tree (a directory holding convoy_mav/, put
+    first on the processes' PYTHONPATH; e.g. `git archive` of an older commit) against the same
+    fake vehicles, for before/after figures."""
+    from convoy_mav.sim.fleet import Fleet
+
+    env = None
+    if code_root is not None:
+        if not (Path(code_root) / "convoy_mav" / "__init__.py").is_file():
+            raise SystemExit(f"--code-root {code_root}: no convoy_mav/__init__.py in it")
+        env = dict(os.environ, PYTHONPATH=os.pathsep.join(
+            [str(Path(code_root).resolve())] + ([os.environ["PYTHONPATH"]] if os.environ.get("PYTHONPATH") else [])))
+
+    py = [sys.executable, "-m", "convoy_mav"]
+    imports = [sys.executable, "-c", "import convoy_mav.cli as c; c.create_parser('upload'); "
+               "import convoy_mav.link.upload, convoy_mav.link.signing, convoy_mav.link.vehicle_params"]
+    workdir = Path(tempfile.mkdtemp(prefix="convoy-mav-cmd-bench-"))
+    lines = [f"whole `convoy-mav upload` command, {n}-item {autopilot} mission, clean link, new process "
+             f"each run, median of {repeats} (load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs)"
+             + (f", code from {code_root}" if code_root else "") + ":"]
+    ok = True
+    tag = 5000
+    try:
+        if code_root is not None:          # an older tree may not have create_parser(only)
+            imports = [sys.executable, "-c", "import convoy_mav.cli as c; c.create_parser(); "
+                       "import convoy_mav.link.upload, convoy_mav.link.signing, convoy_mav.link.vehicle_params"]
+        runs = [_timed_process(imports, env) for _ in range(repeats)]
+        lines.append(f"  {'interpreter + imports':<34} wall {statistics.median(r[0] for r in runs):6.3f} s   "
+                     f"cpu {statistics.median(r[1] for r in runs):6.3f} s")
+        for count in counts:
+            with Fleet(count=count, autopilot=autopilot, seed=count) as fleet:
+                connects = sum((["--connect", e] for e in fleet.endpoints), [])
+                sysids = [v.sysid for v in fleet.vehicles]
+                for check in ((True, False) if param_check_off else (True,)):
+                    walls, cpus, failed, err = [], [], 0, ""
+                    for _ in range(repeats):
+                        tag += 1
+                        plan = _command_plan_dir(workdir, sysids, autopilot, n, tag)
+                        argv = py + ["upload", str(plan), *connects] + ([] if check else ["--no-param-check"])
+                        wall, cpu, rc, last = _timed_process(argv, env)
+                        walls.append(wall)
+                        cpus.append(cpu)
+                        if rc != 0:
+                            failed += 1
+                            err = err or last
+                    med = statistics.median(walls)
+                    label = f"{count:2d} vehicle{'s' if count > 1 else ' '} param check {'on ' if check else 'off'}"
+                    line = (f"  {label:<34} wall {med:6.3f} s   cpu {statistics.median(cpus):6.3f} s   "
+                            f"(fastest {min(walls):.3f} s, slowest {max(walls):.3f} s)   failed {failed}")
+                    if check and count in COMMAND_TARGET_S:
+                        met = med <= COMMAND_TARGET_S[count] and failed == 0
+                        ok = ok and met
+                        line += f"   target <= {COMMAND_TARGET_S[count]:g} s " + ("met" if met else "MISSED")
+                    lines.append(line + (f"   {err[:80]}" if err else ""))
+    finally:
+        shutil.rmtree(workdir, ignore_errors=True)
+    return lines, ok
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m convoy_mav.link.bench", description=__doc__.splitlines()[0])
     ap.add_argument("--counts", default="1,5,20")
@@ -261,8 +372,21 @@ def main(argv=None) -> int:
     ap.add_argument("--backends", default="pymavlink,upload,mavsdk,mavproxy")
     ap.add_argument("--target-repeats", type=int, default=15,
                     help="runs per case of the lossy-link target (0 skips it)")
+    ap.add_argument("--command-repeats", type=int, default=5,
+                    help="runs per case of the whole-command target (with --command-only)")
+    ap.add_argument("--command-only", action="store_true",
+                    help="only the whole `convoy-mav upload` command target (1 and 20 vehicles)")
+    ap.add_argument("--code-root", metavar="DIR",
+                    help="with --command-only: time the upload command of this source tree (DIR/convoy_mav), "
+                         "e.g. `git archive COMMIT convoy_mav | tar -x -C DIR`, for a before/after comparison")
     args = ap.parse_args(argv)
     from convoy_mav.sim.fleet import Fleet
+
+    if args.command_only:
+        lines, met = command_target(repeats=max(1, args.command_repeats), n=args.items, autopilot=args.autopilot,
+                                    code_root=args.code_root)
+        print("\n".join(lines))
+        return 0 if met else 1
 
     counts = [int(c) for c in args.counts.split(",")]
     losses = [float(x) for x in args.losses.split(",")]

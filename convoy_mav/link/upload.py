@@ -35,8 +35,8 @@ from convoy_mav.missions.items import MissionItem
 # ACK codes that say the vehicle will never take this mission: retrying the same items is useless
 _DEFINITE_REFUSALS = {2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12}
 NO_SPACE = 4
-HOME_FIRST_TRY_S = 2.0           # seconds: home asked once (plus the fallback) before saying we wait
-HOME_RETRY_S = 2.0               # seconds per further try while waiting
+HOME_FIRST_TRY_S = 2.0           # seconds without a home (asked at 4 Hz) before a status line says we wait
+HOME_RETRY_S = 2.0               # seconds between asks once the first 3 s of asking are over
 # ArduPlane answers MISSION_COUNT with NO_SPACE for a moment after power-on (its mission storage
 # is not ready yet): a NO_SPACE from a vehicle up for less than this (its own seconds since
 # boot, time_boot_ms) is retried for up to `boot_wait_s`, not taken as "mission too big"
