@@ -60,7 +60,7 @@ def test_dry_run_pulls_a_circle_commanded_20_percent_wrong_back_to_plan_within_t
     assert main(["plan", str(MISSIONS / "default.toml"), "--out", str(plan_dir)]) == 0
     seqs = _scale_circle_items(plan_dir, 1.2)
     out = tmp_path / "dry"
-    main(["dryrun", str(plan_dir), "--out", str(out), "--speedup", "25", "--laps", "3"])
+    main(["dryrun", str(plan_dir), "--out", str(out), "--speedup", "25", "--laps", "3", "--no-land"])
     rep = json.loads((out / "report.json").read_text())
     plan = json.loads((plan_dir / "plan.json").read_text())
     tracks = read_tlog(out / "telemetry.tlog")

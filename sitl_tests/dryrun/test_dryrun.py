@@ -56,11 +56,32 @@ def test_telemetry_log_reads_back_with_pymavlink(default_run):
     assert sysids == planned and n > 200 * len(planned)
 
 
+def test_default_dry_run_ends_with_every_aircraft_landed(default_run):
+    """The whole sequence: after the watch window `convoy-mav land`'s code lands every aircraft,
+    one at a time at the crew's interval, at its launch point, disarmed (the tlog says so too)."""
+    _, out = default_run
+    rep = json.loads((out / "report.json").read_text())
+    land = rep["landing"]
+    assert land["all_landed"] and len(land["aircraft"]) == 6
+    sent = [a["sent_s"] for a in land["aircraft"]]
+    assert all(b - a >= land["interval_s"] - 0.5 for a, b in zip(sent, sent[1:])), sent
+    for a in land["aircraft"]:
+        assert a["landed"] and a["disarmed_s"] is not None and a["touchdown_from_launch_m"] <= 15.0, a
+    assert land["closest_approach_m"] >= 50.0
+    assert "## Landing" in (out / "report.md").read_text()
+    log = mavutil.mavlink_connection(str(out / "telemetry.tlog"))
+    armed = {}
+    while (m := log.recv_match(type="HEARTBEAT")) is not None:
+        if m.type != 6:
+            armed[m.get_srcSystem()] = bool(m.base_mode & 128)
+    assert armed and not any(armed.values()), armed
+
+
 def test_late_aircraft_without_phase_keeping_is_caught(tmp_path):
     """The dry run must fail a plan that does not hold: uav3 starts 12 s late, nothing corrects it."""
     out = tmp_path / "late"
     rc = main(["dryrun", str(MISSIONS / "default.toml"), "--out", str(out), "--speedup", "25", "--laps", "2",
-               "--late", "uav3=12", "--no-keep-phase"])
+               "--late", "uav3=12", "--no-keep-phase", "--no-land"])
     rep = json.loads((out / "report.json").read_text())
     assert rc == 1 and not rep["passed"]
     assert any(f.startswith("uav3: enters") and "off its slot" in f for f in rep["failures"]), rep["failures"]
@@ -90,7 +111,7 @@ def test_other_bundled_scenarios_hold_their_plans(tmp_path, scenario):
     upwind; a transit leg crosses another circle, which phase keeping must leave alone)."""
     out = tmp_path / scenario
     rc = main(["dryrun", str(MISSIONS / f"{scenario}.toml"), "--out", str(out), "--speedup", "25",
-               "--laps", "2"])
+               "--laps", "2", "--no-land"])
     rep = json.loads((out / "report.json").read_text())
     assert rep["failures"] == [] and rc == 0
     assert rep["coverage"]["covered_fraction"] >= 0.995
@@ -102,7 +123,7 @@ def test_plan_holds_over_a_lossy_link(tmp_path):
     and phase keeping still holds the handoffs (commands retried in vehicle time)."""
     out = tmp_path / "lossy"
     rc = main(["dryrun", str(MISSIONS / "default.toml"), "--out", str(out), "--speedup", "25", "--laps", "2",
-               "--loss", "0.2", "--duplicate", "0.05", "--reorder", "0.05", "--seed", "1"])
+               "--loss", "0.2", "--duplicate", "0.05", "--reorder", "0.05", "--seed", "1", "--no-land"])
     rep = json.loads((out / "report.json").read_text())
     assert rep["failures"] == [] and rc == 0
     assert all(u["status"] == "verified" for u in rep["upload"])

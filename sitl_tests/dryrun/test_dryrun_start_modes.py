@@ -17,7 +17,7 @@ pytestmark = pytest.mark.timeout(240)
 
 def test_common_start_flies_the_missions_own_timing_and_steers_nothing(tmp_path, capsys):
     out = tmp_path / "common"
-    rc = main(["dryrun", str(MISSIONS / "default.toml"), "--out", str(out), "--start", "common", "--laps", "2"])
+    rc = main(["dryrun", str(MISSIONS / "default.toml"), "--out", str(out), "--start", "common", "--laps", "2", "--no-land"])
     rep = json.loads((out / "report.json").read_text())
     assert rc == 0 and rep["passed"], rep["failures"]
     assert rep["flown"]["start"] == "common" and rep["flown"]["keep_phase"] is False
@@ -39,7 +39,7 @@ def test_a_plan_directory_is_flown_as_it_is(tmp_path):
     assert main(["plan", str(MISSIONS / "wide_sensor.toml"), "--out", str(plan_dir)]) == 0
     before = {p.name: p.read_bytes() for p in plan_dir.iterdir() if p.is_file()}
     out = tmp_path / "run"
-    rc = main(["dryrun", str(plan_dir), "--out", str(out), "--laps", "2", "--start", "common"])
+    rc = main(["dryrun", str(plan_dir), "--out", str(out), "--laps", "2", "--start", "common", "--no-land"])
     assert rc == 0
     # the very files that were given were uploaded, and the given directory is untouched
     for name in ("plan.json", *[n for n in before if n.endswith(".waypoints")]):
@@ -83,7 +83,7 @@ def test_dryrun_connect_flies_vehicles_the_user_runs(tmp_path, capsys):
                boot_s=20.0) as fleet:
         conns = [x for ep in fleet.endpoints for x in ("--connect", ep)]
         rc = main(["dryrun", str(MISSIONS / "wide_sensor.toml"), *conns, "--out", str(tmp_path / "out"),
-                   "--laps", "1", "--start", "common"])
+                   "--laps", "1", "--start", "common", "--no-land"])
         held = fleet.vehicles[0].mission
     rep = json.loads((tmp_path / "out" / "report.json").read_text())
     assert rc == 0 and rep["passed"], rep["failures"]

@@ -116,7 +116,7 @@ def test_dry_run_on_px4_rewrites_a_circle_commanded_20_percent_wide_in_place(tmp
     doc, seq, items = small_plan_dir(tmp_path / "plan")
     ac = doc["aircraft"][0]
     out = tmp_path / "dry"
-    main(["dryrun", str(tmp_path / "plan"), "--out", str(out), "--speedup", "50", "--laps", "3"])
+    main(["dryrun", str(tmp_path / "plan"), "--out", str(out), "--speedup", "50", "--laps", "3", "--no-land"])
     rep = json.loads((out / "report.json").read_text())
     tr = read_tlog(out / "telemetry.tlog")[1]
     ev = read_events(out / "telemetry.tlog")[1]
