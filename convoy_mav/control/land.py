@@ -16,8 +16,9 @@ What is told to whom, when (the pure part, `LandTarget` / `landing_targets` / `l
   MISSION_SET_CURRENT in AUTO.MISSION (mavlink_mission.cpp handle_mission_set_current; success is
   a MISSION_CURRENT with that seq), else MAV_CMD_MISSION_START with it as first item (Navigator::run
   VEHICLE_CMD_MISSION_START: set_current_mission_index(param1)). PX4's own MAV_CMD_DO_LAND_START
-  needs a DO_LAND_START item (Navigator::run: "planned mission landing not available", CANCELLED
-  otherwise); the PX4 missions carry none, so it is not used.
+  (Navigator::run) restarts the mission at its mission.land_start_index, or says "planned mission
+  landing not available"; how that index is found without a DO_LAND_START item differs between
+  PX4 versions (the landing pattern's start in newer ones), so it is not relied on.
 - landed: HEARTBEAT disarmed (base_mode without MAV_MODE_FLAG_SAFETY_ARMED) and on the ground
   (EXTENDED_SYS_STATE landed_state ON_GROUND, or, without it, relative altitude under 2 m) after
   the aircraft was sent home. The touchdown is the first position under 0.5 m (or the first

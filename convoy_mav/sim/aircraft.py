@@ -1154,7 +1154,8 @@ class Aircraft:
         AUTO (ArduPilot AP_Mission::jump_to_landing_sequence / get_landing_sequence_start: the
         distance to the item's location, or to the next NAV item's when it has none); None when
         the mission has no DO_LAND_START. PX4 (Navigator::run, VEHICLE_CMD_DO_LAND_START):
-        MISSION_START from its land start index, here the DO_LAND_START item."""
+        MISSION_START from its mission.land_start_index, here only a DO_LAND_START item (newer
+        PX4 also takes a landing pattern's start without one; not modelled)."""
         best, best_d = None, None
         for k, it in enumerate(self._mission):
             if it.command != CMD_DO_LAND_START or (self._ap and k == 0):
