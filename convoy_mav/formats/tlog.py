@@ -49,6 +49,9 @@ class Track:
     target_time_s: np.ndarray = field(default_factory=lambda: np.empty(0))
     target_lat_deg: np.ndarray = field(default_factory=lambda: np.empty(0))
     target_lon_deg: np.ndarray = field(default_factory=lambda: np.empty(0))
+    # MISSION_CURRENT (the mission item being flown), on its own time base; empty when none
+    current_time_s: np.ndarray = field(default_factory=lambda: np.empty(0))
+    current_seq: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=int))
 
     def __len__(self) -> int:
         return len(self.time_s)
@@ -71,7 +74,8 @@ class Track:
                                                  self.roll_deg)),
                      home_lat_deg=self.home_lat_deg, home_lon_deg=self.home_lon_deg,
                      home_alt_amsl_m=self.home_alt_amsl_m, target_time_s=self.target_time_s,
-                     target_lat_deg=self.target_lat_deg, target_lon_deg=self.target_lon_deg)
+                     target_lat_deg=self.target_lat_deg, target_lon_deg=self.target_lon_deg,
+                     current_time_s=self.current_time_s, current_seq=self.current_seq)
 
     def enu_m(self, lat0_deg: float, lon0_deg: float, *, earth: str = "wgs84") -> tuple[np.ndarray, np.ndarray]:
         """(east_m, north_m) of every sample relative to a reference point, on `earth` (geo)."""
@@ -101,10 +105,11 @@ def read_tlog(path: str | os.PathLike) -> dict[int, Track]:
     att: dict[int, list[tuple[float, float]]] = {}
     home: dict[int, tuple[float, float, float]] = {}
     targets: dict[int, list[tuple[float, float, float]]] = {}
+    current: dict[int, list[tuple[float, int]]] = {}
     try:
         while True:
             m = conn.recv_match(type=["GLOBAL_POSITION_INT", "ATTITUDE", "HOME_POSITION",
-                                      "POSITION_TARGET_GLOBAL_INT"])
+                                      "POSITION_TARGET_GLOBAL_INT", "MISSION_CURRENT"])
             if m is None:
                 break
             sysid = m.get_srcSystem()
@@ -117,6 +122,8 @@ def read_tlog(path: str | os.PathLike) -> dict[int, Track]:
                      m.alt * 1e-3, m.hdg, m.vx * 0.01, m.vy * 0.01))
             elif t == "ATTITUDE":
                 att.setdefault(sysid, []).append((m._timestamp, np.degrees(m.roll)))
+            elif t == "MISSION_CURRENT":
+                current.setdefault(sysid, []).append((m._timestamp, int(m.seq)))
             elif t == "HOME_POSITION":
                 home[sysid] = (m.latitude * 1e-7, m.longitude * 1e-7, m.altitude * 1e-3)
             elif abs(m.lat_int) > 1000 or abs(m.lon_int) > 1000:   # skip "no target" (10, 10)
@@ -137,12 +144,15 @@ def read_tlog(path: str | os.PathLike) -> dict[int, Track]:
             roll = np.full(len(a), np.nan)
         h = home.get(sysid, (None, None, None))
         tg = np.array(targets.get(sysid, []), dtype=float).reshape(-1, 3)
+        cur = current.get(sysid, [])
         tracks[sysid] = Track(sysid=sysid, time_s=a[:, 0], lat_deg=a[:, 1], lon_deg=a[:, 2],
                               relative_alt_m=a[:, 3], alt_amsl_m=a[:, 4], heading_deg=hdg,
                               groundspeed_mps=np.hypot(a[:, 6], a[:, 7]), roll_deg=roll,
                               home_lat_deg=h[0], home_lon_deg=h[1], home_alt_amsl_m=h[2],
                               target_time_s=tg[:, 0], target_lat_deg=tg[:, 1],
-                              target_lon_deg=tg[:, 2])
+                              target_lon_deg=tg[:, 2],
+                              current_time_s=np.array([c[0] for c in cur], dtype=float),
+                              current_seq=np.array([c[1] for c in cur], dtype=int))
     return tracks
 
 

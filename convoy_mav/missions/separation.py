@@ -168,14 +168,14 @@ def closest_approaches(t_s: np.ndarray, names: list[str], pos: np.ndarray, airbo
             v = np.abs(d[:, 2])
             m = np.where(ok, margins(h, v, min_horizontal_m, min_vertical_m), np.inf)
             # equal margins (one ratio held while the other shrinks): the nearer in 3-D is closer
-            score = m + 1e-9 * np.hypot(h, v)
+            score = np.where(ok, m + 1e-9 * np.hypot(h, v), np.inf)
 
             def at(k: int) -> Approach:
                 return Approach((names[i], names[j]), float(t_s[k]), (str(phase[i][k]), str(phase[j][k])),
                                 float(h[k]), float(v[k]), float(m[k]))
 
             k = int(np.argmin(score))
-            if closest is None or score[k] < closest.margin + 1e-9 * closest.distance_m:
+            if np.isfinite(score[k]) and (closest is None or score[k] < closest.margin + 1e-9 * closest.distance_m):
                 closest = at(k)
             for p in PHASES:
                 mp = np.where((phase[i] == p) | (phase[j] == p), score, np.inf)
