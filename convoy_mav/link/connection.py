@@ -396,6 +396,10 @@ class GroundStation:
             raise LinkError("--connect: no connection given; expected at least one")
 
     def close(self) -> None:
+        # every reader wakes within its 50 ms receive timeout: stop them all, then join, so
+        # closing 20 links takes one timeout, not 20 (a second at the end of every command)
+        for link in self.links:
+            link._stop.set()
         for link in self.links:
             link.close()
 
