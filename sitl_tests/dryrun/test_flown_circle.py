@@ -20,6 +20,17 @@ CELL = Cell(2500.0, 0.15, 0.0)
 FAST = dict(speedup=60.0, laps=2.5)
 
 
+def _replanned(lines: list[str]) -> str:
+    """What the dry run said it planned again for: the lines under its headline, one per reason."""
+    i = lines.index("planned again with what the vehicles say:")
+    said = []
+    for ln in lines[i + 1:]:
+        if not ln.startswith("  "):
+            break
+        said.append(ln.strip())
+    return "; ".join(said)
+
+
 def _run(tmp_path, name, *, compensate=True, start="common", wgs84=False, **params):
     sc = tmp_path / f"{name}.toml"
     text = cell_toml(CELL, compensate=compensate)
@@ -54,8 +65,8 @@ def test_compensation_off_reports_the_shortfall_on_covers(tmp_path):
     assert all(abs(r - R) <= 2.5 for r in _radii(on))
     cmd = {a["flown"]["commanded_radius_m"] for a in on["aircraft"]}
     assert len(cmd) == 1 and next(iter(cmd)) < 0.85 * R    # commanded ~R / 1.29
-    assert any("planned again with what the vehicles say" in ln and "NAVL1_PERIOD is 17" in ln
-               and "spherical world" in ln for ln in lines), lines
+    said = _replanned(lines)
+    assert "NAVL1_PERIOD is 17" in said and "spherical world" in said, lines
     facts = on["flown"]["vehicle_params"]
     assert {f["NAVL1_PERIOD"] for f in facts.values()} == {17.0}
     assert all(f["sitl_pitot"] and f["sitl_earth"] for f in facts.values())
@@ -92,8 +103,8 @@ def test_wind_loiters_are_commanded_off_centre_for_the_vehicles_l1(tmp_path):
     lines: list[str] = []
     rep = run_dryrun(sc, tmp_path / "out", DryRunOptions(start="common", sim_params={
         **SITL_LIKE_PARAMS, "NAVL1_PERIOD": 17.0, "RLL2SRV_TCONST": 0.5}, **FAST), log=lines.append)
-    said = [ln for ln in lines if "planned again with what the vehicles say" in ln]
-    assert said and "NAVL1_PERIOD is 17 s" in said[0] and "RLL2SRV_TCONST is 0.5 s" in said[0], lines
+    said = _replanned(lines)
+    assert "NAVL1_PERIOD is 17 s" in said and "RLL2SRV_TCONST is 0.5 s" in said, lines
     facts = rep["flown"]["vehicle_params"].values()
     assert {f["RLL2SRV_TCONST"] for f in facts} == {0.5} and {f["ROLL_LIMIT_DEG"] for f in facts} == {65.0}
     import json
