@@ -108,7 +108,11 @@ def test_an_upload_keeping_the_loiter_current_flies_its_new_radius_at_once_as_on
 
 @pytest.mark.timeout(60)
 def test_read_back_marks_the_item_flown_current_as_px4_does(fake):
-    assert [it.current for it in fake["held"]] == REAL["read_back_current"]
+    # the missions now end in their way home (missions/landing.py: two waypoints more before the
+    # approach and NAV_LAND than the mission recorded on PX4 SITL): those are never current
+    flags, real = [it.current for it in fake["held"]], REAL["read_back_current"]
+    assert flags[:REAL["circle_seq"] + 1] == real[:REAL["circle_seq"] + 1] and not any(flags[REAL["circle_seq"] + 1:])
+    assert not any(real[REAL["circle_seq"] + 1:])
 
 
 @pytest.mark.timeout(60)
