@@ -161,8 +161,11 @@ def run(args: argparse.Namespace) -> int:
         from convoy_mav.export import write_plan_dir
         from convoy_mav.missions.build import build_fleet
 
+        from convoy_mav.missions.build import for_timing
+
         fleet = build_fleet(plan)
         write_plan_dir(plan, Path(args.out), timing=args.timing, fleet=fleet)
+        fleet = for_timing(plan, fleet, args.timing)
         warnings += [w for w in fleet.warnings if not (args.timing == "release" and "--timing release" in w)]
     for w in warnings:
         print(f"convoy-mav plan: warning: {w}", file=sys.stderr)

@@ -31,6 +31,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="vehicle seconds per wall second (default: measured from the vehicles' clocks)")
     p.add_argument("--delay", action="append", default=[], metavar="NAME=S",
                    help="start NAME S vehicle seconds late (rehearsal of a late starter); repeatable")
+    p.add_argument("--release", choices=("position", "clock"), default="position",
+                   help="release timing: let each aircraft leave its hold as it passes its exit point on "
+                   "the lap that makes its slot, its hold airspeed phasing it onto that beat (default), or "
+                   "at its release time wherever it is on the hold (clock)")
     p.add_argument("--no-correct", action="store_true",
                    help="measure each flown circle but never rewrite a loiter item in flight (default: "
                         "correct a circle off the plan by more than 3 m in radius or 5 m in centre)")
@@ -67,7 +71,12 @@ def run(args: argparse.Namespace) -> int:
     report = start_fleet(args.plan_dir, args.connect, sysid_map=parse_map(args.map), signing_key=key,
                          duration_s=args.duration, keep_phase=args.keep_phase, time_scale=args.time_scale,
                          phase_reference=args.phase_reference, delays_s=_delays(args.delay),
-                         correct_circle=not args.no_correct)
+                         correct_circle=not args.no_correct, release_by=args.release)
+    for st in report.statuses:
+        if st.release_t_s is not None:
+            print(f"{st.name}: released at T0+{st.release_t_s:.1f} s by position, {st.release_phase_s:+.2f} s "
+                  f"off its slot's beat" + (f", {st.release_laps_late} lap(s) after its planned release"
+                                            if st.release_laps_late else ""))
     for a, b, planned, measured in report.entry_spacing():
         print(f"entry spacing {a} -> {b}: planned {planned:.1f} s, measured {measured:.1f} s")
     failed = [s for s in report.statuses if s.error]

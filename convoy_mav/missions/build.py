@@ -150,6 +150,8 @@ def options_from_plan(plan, *, air_temp_c: float | None = None, **overrides) -> 
         **({"turn_efficiency": loiter.k, "nav_dt_s": ARDUPILOT_NAV_DT_S}
            if plan.aircraft[0].autopilot == "ardupilot" else {}),
         launch_alt_amsl_m=float(plan.launch_alt_amsl_m),
+        # launched one at a time: every hold long enough to phase the aircraft onto its slot
+        min_hold_laps=HOLD_MIN_LAPS if launch_interval_s(plan) > 0 else 0.0,
     )
     kw.update(overrides)
     return tl.Options(**kw)
@@ -187,6 +189,10 @@ ARDUPILOT_NAV_DT_S = 0.1
 # FW_R_LIM default: the roll limit of PX4's turn after take-off (its NPFG is not L1; the L1
 # capture in timeline.line_capture stands in for it)
 PX4_ROLL_LIMIT_DEG = 50.0
+# Launched one at a time, each aircraft holds at least this many staging laps before its planned
+# release: time for the ground to phase its passes of the exit point onto its slot's beat
+# (control.release: ~3 s a lap at the speed limits) whatever the crew's timing error
+HOLD_MIN_LAPS = 1.5
 JOIN_TRIES = 24   # join times tried per aircraft, spread over one lap before the common join
 # With a common launch heading, the first join whose leg after take-off turns at most this much:
 # the leg's time depends on the climb-out length as d * (1 - cos turn) (timeline._climbout), so
@@ -388,10 +394,11 @@ def build_fleet(plan, opts: tl.Options | None = None) -> Fleet:
             continue
         try:
             flights = [_flight(plan, ap, opts, t_join, ap.altitude_m) for ap in plan.aircraft]
-            break
         except MissionError as exc:
             if "cannot reach" not in str(exc):
                 raise
+            continue
+        break
     if flights is None:
         raise MissionError("no join time within 200 laps reaches every circle; check the launch position")
     # transit layers: greedy, in aircraft order, the lowest layer clearing every earlier aircraft.
@@ -479,6 +486,17 @@ def build_fleet(plan, opts: tl.Options | None = None) -> Fleet:
 
 # --- dialect checks --------------------------------------------------------------------------
 
+def for_timing(plan, fleet: Fleet, timing: str) -> Fleet:
+    """The fleet with the entry error its timing leaves: released by the ground at each hold's
+    exit E ("release"), what came before E no longer counts."""
+    if timing != "release" or not fleet.entry_error_s:
+        return fleet
+    o = fleet.options
+    return replace(fleet, entry_error_s=tl.entry_error_bound_s(
+        fleet.flights, speed_frac=fleet.entry_error_speed_frac, radius_m=fleet.entry_error_radius_m,
+        wind=(o.wind_e_mps, o.wind_n_mps), r_m=plan.sensor_radius_m, opts=o, from_exit=True))
+
+
 def validate(items: list[MissionItem], *, dialect, name: str, opts: tl.Options) -> None:
     """Refuse what the autopilot cannot fly: MissionError naming the aircraft and the item."""
     if len(items) > opts.max_items:
@@ -506,11 +524,7 @@ def build_missions(plan, *, timing: str = "mission", opts: tl.Options | None = N
     if fleet is None:
         fleet = build_fleet(plan, opts)
     opts = fleet.options
-    if timing == "release" and fleet.entry_error_s:
-        # the ground releases each hold at its exit E: what came before E no longer counts
-        fleet = replace(fleet, entry_error_s=tl.entry_error_bound_s(
-            fleet.flights, speed_frac=fleet.entry_error_speed_frac, radius_m=fleet.entry_error_radius_m,
-            wind=(opts.wind_e_mps, opts.wind_n_mps), r_m=plan.sensor_radius_m, opts=opts, from_exit=True))
+    fleet = for_timing(plan, fleet, timing)
     missions: dict[str, list[MissionItem]] = {}
     seqs: dict[str, dict] = {}
     for ap, f in zip(plan.aircraft, fleet.flights):

@@ -161,6 +161,9 @@ class Options:
     # the aircraft turning most at the departure waypoint arrived 0.09-0.14 s late against the
     # fleet on ArduPlane SITL, as on the fake vehicles, which navigate the same way). 0: continuous.
     nav_dt_s: float = 0.0
+    # the least time on the staging hold before its exit, in staging laps (0: any): a crew's
+    # aircraft is phased onto its slot's beat there (control.release)
+    min_hold_laps: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -215,6 +218,9 @@ class Flight:
     # metres off its commanded centre (LoiterModel.center_offset_m), so the command is moved back
     staging_cmd_center: tuple[float, float] | None = None
     circle_cmd_center: tuple[float, float] | None = None
+    # when the take-off starts, seconds after T0 (the crew's launch slot); before it the aircraft
+    # stands at `launch`, on the ground
+    t_launch_s: float = 0.0
 
     @property
     def staging_command_center(self) -> tuple[float, float]:
@@ -526,8 +532,12 @@ def loiter_at(opts: Options, autopilot: str, alt_rel_m: float) -> LoiterModel:
 def plan_flight(*, index: int, name: str, launch: tuple[float, float], circle_center: tuple[float, float],
                 circle_radius_m: float, direction: int, airspeed_mps: float, phase_rad: float,
                 circle_alt_m: float, transit_alt_m: float, t_join_s: float, r_m: float,
-                opts: Options, n_entries: int = 3, entries_after_s: float | None = None) -> Flight:
+                opts: Options, n_entries: int = 3, entries_after_s: float | None = None,
+                t_launch_s: float = 0.0) -> Flight:
     """Lay out and time one aircraft's flight so that it is on its slot when it reaches J at t_join_s.
+
+    `t_launch_s`: when this aircraft starts its take-off, seconds after T0 (a crew launches one at
+    a time, [launch] interval_s); it stands at `launch` until then and its hold absorbs the wait.
 
     `phase_rad` is the slot's angle about its circle centre at plan time 0; `t_join_s` is this
     aircraft's join time (seconds after T0, the common start): any time puts it on its slot,
@@ -628,11 +638,13 @@ def plan_flight(*, index: int, name: str, launch: tuple[float, float], circle_ce
     base = np.array([g["t_arr"] + g["t_arc"] + g["t_leg"] if g is not None else np.inf for g in vals])
     pair_ok = ok[1:] & ok[:-1]
 
+    t_own_join = t_join_s - t_launch_s      # the join time on this aircraft's own clock (take-off = 0)
+
     def total(leg: float, k: int) -> float | None:
         gm = layout(leg)
         if gm is None:
             return None
-        return gm["t_arr"] + gm["t_arc"] + k * lap_s + gm["t_leg"] - t_join_s
+        return gm["t_arr"] + gm["t_arc"] + k * lap_s + gm["t_leg"] - t_own_join
 
     best = None
     # With a launch heading the turn after take-off is flown by L1, not planned: prefer the
@@ -641,9 +653,9 @@ def plan_flight(*, index: int, name: str, launch: tuple[float, float], circle_ce
     pick_turn = opts.launch_heading_deg is not None and opts.takeoff
     cands: list[tuple[float, int, float]] = []
     if ok.any():
-        k_max = int(max(0.0, (t_join_s - base[ok].min()) // lap_s)) + 1
+        k_max = int(max(0.0, (t_own_join - base[ok].min()) // lap_s)) + 1
         for k in range(0, min(k_max, 255) + 1):
-            f = base + k * lap_s - t_join_s
+            f = base + k * lap_s - t_own_join
             cross = pair_ok & (np.sign(f[1:]) != np.sign(f[:-1]))
             idx = np.flatnonzero(cross)
             for j in (idx + 1 if pick_turn else idx[:1] + 1):
@@ -661,6 +673,8 @@ def plan_flight(*, index: int, name: str, launch: tuple[float, float], circle_ce
                 leg_k = 0.5 * (lo + hi)
                 if fm is None or layout(leg_k) is None:
                     continue
+                if layout(leg_k)["t_arc"] + k * lap_s < opts.min_hold_laps * lap_s:
+                    continue             # too short a hold to phase the aircraft on it
                 cands.append((abs(layout(leg_k).get("turn_rad", 0.0)) if pick_turn else 0.0, k, leg_k))
             if cands and not pick_turn:
                 break
@@ -668,7 +682,7 @@ def plan_flight(*, index: int, name: str, launch: tuple[float, float], circle_ce
         _turn, k_b, leg_b = min(cands, key=lambda c: (round(c[0], 3), c[1]))
         best = (k_b, leg_b)
     if best is None:
-        earliest = float(base[np.isfinite(base)].min()) if np.isfinite(base).any() else math.inf
+        earliest = t_launch_s + (float(base[np.isfinite(base)].min()) if np.isfinite(base).any() else math.inf)
         raise MissionError(f"{name}: cannot reach its join point by t={t_join_s:.1f} s with a safe "
                            f"staging exit (earliest arrival {earliest:.1f} s); plan a later join")
     k, leg = best
@@ -678,9 +692,10 @@ def plan_flight(*, index: int, name: str, launch: tuple[float, float], circle_ce
         staging_cmd_c = command_center(g["C"], ms, R_s_cmd, direction, wind)
         circle_cmd_c = command_center(tuple(circle_center), loiter_at(opts, opts.loiter.autopilot, circle_alt_m),
                                       circle_cmd, direction, wind)
-    t_exit = g["t_arr"] + g["t_arc"] + k * lap_s
+    t0 = t_launch_s
+    t_exit = t0 + g["t_arr"] + g["t_arc"] + k * lap_s
     t_join = t_exit + g["t_leg"]
-    hold_time = max(0.0, round(t_exit - g["t_arr"] - 0.5 * lap_s, 1))
+    hold_time = max(0.0, round(t_exit - t0 - g["t_arr"] - 0.5 * lap_s, 1))
     t_from = t_join if entries_after_s is None else max(t_join, entries_after_s)
     entries = first_entries(track, track.angle_after(phi_j, t_from - t_join), t_from, r_m, n_entries)
     if not entries and math.hypot(*circle_center) + circle_radius_m <= r_m:
@@ -689,12 +704,12 @@ def plan_flight(*, index: int, name: str, launch: tuple[float, float], circle_ce
     # arc a*R_s replaced by a chord, plus the leg's cos error -> bound on the time saved.
     a = EXIT_WINDOW_RAD
     exit_err = (R_s * (a - math.sin(a)) + R_s * (1 - math.cos(a)) * math.tan(a / 2)) / max(V - math.hypot(*wind), 1.0)
-    ev = [Event("start", 0.0, launch[0], launch[1], 0.0)]
+    ev = [Event("start", t0, launch[0], launch[1], 0.0)]
     if opts.takeoff:
-        ev.append(Event("takeoff_done", g["t_to"], g["TK"][0], g["TK"][1], opts.takeoff_alt_m))
+        ev.append(Event("takeoff_done", t0 + g["t_to"], g["TK"][0], g["TK"][1], opts.takeoff_alt_m))
     if g.get("W") is not None:
-        ev.append(Event("departure", g["t_w"], g["W"][0], g["W"][1], transit_alt_m))
-    ev += [Event("staging_arrive", g["t_arr"], g["A"][0], g["A"][1], transit_alt_m),
+        ev.append(Event("departure", t0 + g["t_w"], g["W"][0], g["W"][1], transit_alt_m))
+    ev += [Event("staging_arrive", t0 + g["t_arr"], g["A"][0], g["A"][1], transit_alt_m),
            Event("staging_exit", t_exit, g["E"][0], g["E"][1], transit_alt_m),
            Event("join", t_join, J[0], J[1], circle_alt_m)]
     for m, t in enumerate(entries):
@@ -705,13 +720,13 @@ def plan_flight(*, index: int, name: str, launch: tuple[float, float], circle_ce
                   takeoff_point=g["TK"], arrive=g["A"], staging_center=g["C"], staging_radius_m=R_s,
                   exit=g["E"], join=J, circle_center=circle_center, circle_radius_m=circle_radius_m,
                   leg_m=leg, hold_turns=k, hold_time_s=hold_time, staging_lap_s=lap_s,
-                  t_takeoff_done_s=g["t_to"], t_arrive_s=g["t_arr"], t_exit_s=t_exit,
+                  t_takeoff_done_s=t0 + g["t_to"], t_arrive_s=t0 + g["t_arr"], t_exit_s=t_exit,
                   t_join_s=t_join, entry_times_s=entries, exit_error_bound_s=exit_err,
                   climb_short_m=g["short"], staging_cmd_radius_m=R_s_cmd, circle_cmd_radius_m=circle_cmd,
                   events=tuple(ev), launch_heading_deg=opts.launch_heading_deg if opts.takeoff else None,
                   launch_turn_deg=-math.degrees(g.get("turn_rad", 0.0)),
-                  departure=g.get("W"), t_departure_s=g.get("t_w", 0.0) if g.get("W") is not None else 0.0,
-                  staging_cmd_center=staging_cmd_c, circle_cmd_center=circle_cmd_c)
+                  departure=g.get("W"), t_departure_s=t0 + g["t_w"] if g.get("W") is not None else 0.0,
+                  staging_cmd_center=staging_cmd_c, circle_cmd_center=circle_cmd_c, t_launch_s=t0)
 
 
 _POS_CACHE: dict = {}
@@ -748,10 +763,13 @@ def _positions(f: Flight, t: np.ndarray, wind: tuple[float, float]) -> np.ndarra
     phi_a = math.atan2(A[1] - f.staging_center[1], A[0] - f.staging_center[0])
     phi_j = math.atan2(J[1] - f.circle_center[1], J[0] - f.circle_center[0])
     alt0 = 0.0
-    alt_tk = f.events[1].alt_m if t_tk > 0 else f.transit_alt_m
+    alt_tk = f.events[1].alt_m if t_tk > f.t_launch_s else f.transit_alt_m
+    t_l = f.t_launch_s
     for idx, ti in enumerate(t):
-        if ti <= t_tk and t_tk > 0:
-            s = ti / t_tk
+        if t_l > 0 and ti <= t_l:
+            out[idx] = (L[0], L[1], alt0)      # standing at its launch point
+        elif ti <= t_tk and t_tk > t_l:
+            s = (ti - t_l) / (t_tk - t_l)
             out[idx] = (L[0] + s * (TK[0] - L[0]), L[1] + s * (TK[1] - L[1]), alt0 + s * (alt_tk - alt0))
         elif f.departure is not None and ti <= f.t_departure_s:
             W = f.departure
@@ -824,14 +842,18 @@ def min_separation(flights: list[Flight], wind: tuple[float, float], *, t_end_s:
 # --- sensitivity: what a speed or radius error does to the entry spacing ----------------------
 
 def retimed_first_entry_s(f: Flight, *, speed_factor: float, radius_delta_m: float,
-                          wind: tuple[float, float], r_m: float, opts: Options) -> tuple[float, float]:
+                          wind: tuple[float, float], r_m: float, opts: Options,
+                          from_exit: bool = False) -> tuple[float, float]:
     """(first entry into the convoy disk, lap of the protection circle), seconds after T0, for the
     flight's own geometry flown at speed_factor times its true airspeed on loiters radius_delta_m
     wider than timed (the same error on every aircraft: a pitot calibration, a model bias). The
     take-off ground run takes its fixed time; everything after it is distance flown in the wind."""
     V = f.airspeed_mps * speed_factor
+    if from_exit:
+        # released from its hold at E on time by the ground (form b): only what follows counts
+        return _retimed_after_exit(f, f.t_exit_s, V, radius_delta_m, wind, r_m)
     run_s = opts.takeoff_ground_run_s if opts.takeoff else 0.0
-    t = run_s + line_time_s(f.launch, f.takeoff_point, V, wind) * (
+    t = f.t_launch_s + run_s + line_time_s(f.launch, f.takeoff_point, V, wind) * (
         1.0 - (opts.takeoff_ground_run_m / max(math.dist(f.launch, f.takeoff_point), 1e-9) if opts.takeoff else 0.0))
     if f.departure is not None:
         t += line_time_s(f.takeoff_point, f.departure, V, wind) + line_time_s(f.departure, f.arrive, V, wind)
@@ -843,6 +865,12 @@ def retimed_first_entry_s(f: Flight, *, speed_factor: float, radius_delta_m: flo
     pe = math.atan2(f.exit[1] - C[1], f.exit[0] - C[0])
     sweep = ((pe - pa) * f.direction) % TWO_PI + TWO_PI * f.hold_turns
     t += st.time_s(pa, sweep)
+    return _retimed_after_exit(f, t, V, radius_delta_m, wind, r_m)
+
+
+def _retimed_after_exit(f: Flight, t: float, V: float, radius_delta_m: float, wind: tuple[float, float],
+                        r_m: float) -> tuple[float, float]:
+    """retimed_first_entry_s from the staging exit E, passed at t (s after T0)."""
     t += line_time_s(f.exit, f.join, V, wind)
     O = f.circle_center
     R = f.circle_radius_m + radius_delta_m
@@ -862,15 +890,15 @@ def retimed_first_entry_s(f: Flight, *, speed_factor: float, radius_delta_m: flo
 
 
 def entry_error_bound_s(flights, *, speed_frac: float, radius_m: float, wind: tuple[float, float],
-                        r_m: float, opts: Options) -> float:
+                        r_m: float, opts: Options, from_exit: bool = False) -> float:
     """Worst change of any aircraft's entry relative to the fleet's spacing (scaled with the lap
     actually flown) when every aircraft flies speed_frac faster or slower and its loiters up to
     radius_m wider or narrower than the timeline assumes. 0 for a single aircraft."""
     flights = list(flights)
     if len(flights) < 2:
         return 0.0
-    nominal = [retimed_first_entry_s(f, speed_factor=1.0, radius_delta_m=0.0, wind=wind, r_m=r_m, opts=opts)
-               for f in flights]
+    nominal = [retimed_first_entry_s(f, speed_factor=1.0, radius_delta_m=0.0, wind=wind, r_m=r_m, opts=opts,
+                                     from_exit=from_exit) for f in flights]
     pattern = [e - nominal[0][0] for e, _ in nominal]
     lap0 = nominal[0][1]
     worst = 0.0
@@ -878,8 +906,8 @@ def entry_error_bound_s(flights, *, speed_frac: float, radius_m: float, wind: tu
         for dr in (-radius_m, 0.0, radius_m):
             if sf == 1.0 and dr == 0.0:
                 continue
-            got = [retimed_first_entry_s(f, speed_factor=sf, radius_delta_m=dr, wind=wind, r_m=r_m, opts=opts)
-                   for f in flights]
+            got = [retimed_first_entry_s(f, speed_factor=sf, radius_delta_m=dr, wind=wind, r_m=r_m, opts=opts,
+                                         from_exit=from_exit) for f in flights]
             lap = got[0][1]
             errs = []
             for (e, _), p in zip(got, pattern):

@@ -1,0 +1,216 @@
+"""Release from the hold by position: each aircraft leaves its staging hold as it passes its exit
+point E on the lap that makes its slot, whenever the crew launched it (pure; `control.fleet`
+feeds it positions and sends what it decides).
+
+Why: a hold released at a clock time lets the aircraft go wherever it is on the hold, so one
+launched early or late flies a path to its join that no plan checked (ArduPlane SITL: two
+aircraft passed 0 m apart at the join, bundled default launched one every 45 s, then released
+on the clock). Leaving at E it flies the planned, deconflicted leg E -> J. The staging circle is
+flown as wide as the protection circle (timeline.plan_flight), so its lap equals the circle's: a
+pass of E at release_s + k * lap_s puts the aircraft on its slot k laps later than planned, the
+same slot. What is left is the phase of the aircraft's passes against that beat, wrapped to half
+a lap: the launch's error modulo a lap. While it holds, its airspeed is set to move its passes
+onto the beat (slower by 18/22 takes 7 s a 33 s lap, faster by 24/22 takes 3 s); half a lap
+before the target pass it flies the planned airspeed again, so the leg to J is flown as timed.
+A pass still more than `release_tolerance_s` off the beat waits a lap more (up to
+`max_extra_laps`), then goes anyway and phase keeping on the circle takes over.
+
+Frame: ENU metres about the convoy, angles CCW from east; times in the aircraft's own vehicle
+seconds after T0 (the schedule's clock).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+TWO_PI = 2.0 * math.pi
+
+
+def wrap(x: float, period: float) -> float:
+    """x wrapped to [-period/2, period/2)."""
+    return (x + 0.5 * period) % period - 0.5 * period
+
+
+@dataclass(frozen=True)
+class Hold:
+    """One aircraft's staging hold and release, from plan.json."""
+
+    name: str
+    center_e_m: float
+    center_n_m: float
+    radius_m: float             # as flown
+    direction: int              # +1 CCW, -1 CW
+    lap_s: float                # one staging lap as flown at the planned airspeed
+    exit_e_m: float             # E, where the leg to the join begins
+    exit_n_m: float
+    release_s: float            # the planned pass of E (vehicle s after T0)
+    staging_seq: int            # the hold's mission item
+    release_seq: int            # the item made current to release it (the join waypoint)
+    airspeed_mps: float         # planned (commanded) airspeed, and the range phase keeping may use
+    airspeed_min_mps: float
+    airspeed_max_mps: float
+
+
+@dataclass(frozen=True)
+class Step:
+    """What to do now: an airspeed to command (None: leave it), and whether to release."""
+
+    speed_mps: float | None
+    release: bool
+    phase_error_s: float | None     # + the aircraft passes E later than the beat, - earlier
+    target_s: float | None          # the beat (planned pass of E) it is aimed at
+
+
+class HoldRelease:
+    """Phases one holding aircraft onto its beat and decides its release (see the module)."""
+
+    def __init__(self, hold: Hold, *, release_tolerance_s: float = 0.5, phase_tolerance_s: float = 0.15,
+                 release_window_s: float = 0.6, max_extra_laps: int = 6, min_arc_rad: float = math.pi / 2):
+        self.h = hold
+        self.release_tolerance_s = release_tolerance_s
+        self.phase_tolerance_s = phase_tolerance_s
+        self.release_window_s = release_window_s
+        self.max_extra_laps = max_extra_laps
+        self.min_arc_rad = min_arc_rad
+        self.k = 0                  # target beat: release_s + k * lap_s
+        self.extra = 0              # laps waited beyond the first beat it could make
+        self.released = False
+        self._prev: tuple[float, float] | None = None     # (t_s, unwrapped angle) of the last sample
+        self._arc = 0.0             # angle flown on the hold so far (rad)
+        self._rate: float | None = None                   # measured angular rate (rad/s, signed)
+        self._theta_e = math.atan2(hold.exit_n_m - hold.center_n_m, hold.exit_e_m - hold.center_e_m)
+        self._sense = 0             # phasing: +1 faster, -1 slower, 0 none yet
+        self._dt: float | None = None                     # vehicle seconds between looks
+        self.phase_abs_s: float | None = None             # newest phase against the plan's beat
+        self.settled = False                              # on the hold long enough to be judged
+        self._last_pass: float | None = None
+
+    def on_hold(self, e_m: float, n_m: float, seq: int | None) -> bool:
+        """Flying its hold item, on the hold circle (within 30 % of its radius)."""
+        d = math.hypot(e_m - self.h.center_e_m, n_m - self.h.center_n_m)
+        return seq == self.h.staging_seq and abs(d - self.h.radius_m) <= 0.3 * self.h.radius_m
+
+    def step(self, t_s: float, e_m: float, n_m: float, seq: int | None, offset_s: float = 0.0) -> Step:
+        """One position sample (vehicle s after T0, ENU m); what to command. `offset_s`: the
+        fleet's common offset from the plan's beats (fleet_offset_s): what every aircraft shares
+        of the timeline's error is kept, not fought; only each one's own phase is removed."""
+        h = self.h
+        if self.released or not self.on_hold(e_m, n_m, seq):
+            self._prev = None
+            self._arc = 0.0
+            return Step(None, False, None, None)
+        theta = math.atan2(n_m - h.center_n_m, e_m - h.center_e_m)
+        if self._prev is not None and t_s > self._prev[0]:
+            # how often it is looked at (a sped-up fleet is sampled coarsely in vehicle time)
+            gap = t_s - self._prev[0]
+            self._dt = gap if self._dt is None else max(0.8 * self._dt, gap)
+            dth = wrap(theta - self._prev[1], TWO_PI)
+            if dth * h.direction > 0:
+                self._arc += abs(dth)
+                rate = dth / (t_s - self._prev[0])
+                # smoothed over ~a quarter of a second of samples: the rate at the speed flown now
+                self._rate = rate if self._rate is None else 0.7 * self._rate + 0.3 * rate
+        self._prev = (t_s, theta)
+        # angle to go to E, in the turn's sense, and when it is passed
+        togo = (h.direction * (self._theta_e - theta)) % TWO_PI
+        omega = abs(self._rate) if self._rate else TWO_PI / h.lap_s
+        t_pass = t_s + togo / omega           # when it passes E at the speed it flies now
+        # its phase is where it is against the beat, timed at the planned rate: a position, not
+        # a forecast at today's airspeed (which the phasing itself changes)
+        self.phase_abs_s = wrap(t_s + togo * h.lap_s / TWO_PI - h.release_s, h.lap_s)
+        phase = wrap(self.phase_abs_s - offset_s, h.lap_s)
+        beat0 = t_pass - phase                  # the (fleet's) beat this pass is nearest to
+        target = max(beat0, h.release_s + offset_s)
+        self.settled = self._arc >= self.min_arc_rad
+        if not self.settled:
+            # not yet settled on the hold: its rate and phase are not known well enough
+            return Step(None, False, phase, target)
+        # released on the first pass, at or after its planned one, that lands on the beat
+        release = False
+        # the last look before E: the next one may come after it (leaving up to ~10 deg before E
+        # changes the leg to J by ~0.01 s, timeline.EXIT_WINDOW_RAD)
+        window = max(self.release_window_s, 1.5 * (self._dt or 0.0))
+        if togo / omega <= window and t_pass >= h.release_s + offset_s - self.release_tolerance_s:
+            if abs(phase) <= self.release_tolerance_s or self.extra >= self.max_extra_laps:
+                release = True
+            elif self._last_pass is None or t_pass - self._last_pass > 0.5 * h.lap_s:
+                self.extra += 1          # this pass misses the beat: another lap of phasing
+            self._last_pass = t_pass
+        if release:
+            self.released = True
+            return Step(None, True, phase, target)
+        return Step(self._phasing_speed(phase), False, phase, target)
+
+    def _phasing_speed(self, phase: float) -> float:
+        """The airspeed that moves the passes onto the beat soonest: faster to make them `a`
+        seconds earlier (a = phase mod lap), or slower to make them lap - a later, whichever
+        takes less flight at the speed limit (kept once chosen unless the other gets much cheaper);
+        proportional within a second of the beat."""
+        h = self.h
+        if abs(phase) <= self.phase_tolerance_s:
+            self._sense = 0
+            return h.airspeed_mps
+        a = phase % h.lap_s
+        up = h.airspeed_max_mps - h.airspeed_mps
+        down = h.airspeed_mps - h.airspeed_min_mps
+        t_fast = a * h.airspeed_mps / up if up > 0 else math.inf
+        t_slow = (h.lap_s - a) * h.airspeed_mps / down if down > 0 else math.inf
+        if self._sense == 0 or (self._sense > 0 and t_slow < 0.67 * t_fast) \
+                or (self._sense < 0 and t_fast < 0.67 * t_slow):
+            self._sense = 1 if t_fast <= t_slow else -1
+        shift = a if self._sense > 0 else a - h.lap_s        # + earlier, - later (seconds)
+        if abs(phase) < 1.0:
+            shift = phase                                      # nearly there: the short way
+        frac = max(-1.0, min(1.0, shift / 1.0))
+        return h.airspeed_mps + (up if frac > 0 else down) * frac
+
+
+# how much of the timeline's error common to the fleet the releases keep (seconds): the first
+# aircraft released sets it, within this; beyond, it is phased back toward the plan
+FLEET_OFFSET_MAX_S = 6.0
+
+
+def fleet_offset_s(releases: dict[str, "HoldRelease"], offset_s: float | None) -> float:
+    """The common offset every hold is phased to: the one the first release set, else the phase
+    of the aircraft due first that is on its hold (clipped to FLEET_OFFSET_MAX_S), else 0."""
+    if offset_s is not None:
+        return offset_s
+    due = sorted((r for r in releases.values() if not r.released and r.settled and r.phase_abs_s is not None),
+                 key=lambda r: r.h.release_s)
+    if not due:
+        return 0.0
+    return max(-FLEET_OFFSET_MAX_S, min(FLEET_OFFSET_MAX_S, due[0].phase_abs_s))
+
+
+def holds_from_plan(plan: dict, airspeed_limits: dict[str, tuple[float, float]] | None = None) -> dict[str, Hold]:
+    """Every aircraft's hold from plan.json (release timing: the schedule's release_s, release_seq
+    and exit point; the staging circle as flown; the hold item from the timeline). Aircraft
+    without a release (mission timing) are left out."""
+    from convoy_mav.geo import earth_of, geodetic2enu
+
+    earth = earth_of(plan)
+    if (plan.get("missions") or {}).get("timing") != "release":
+        return {}
+    sched = {r["name"]: r for r in plan.get("schedule") or [] if "name" in r}
+    limits = airspeed_limits or {}
+    out = {}
+    for ac in plan.get("aircraft") or []:
+        r, st = sched.get(ac.get("name")), ac.get("staging") or {}
+        items = (ac.get("timeline") or {}).get("items") or []
+        seq = next((int(it["seq"]) for it in items if it.get("role") == "staging"), None)
+        if not r or r.get("release_s") is None or r.get("release_seq") is None or seq is None \
+                or st.get("center_lat_deg") is None or not st.get("lap_s"):
+            continue
+        ce, cn, _ = geodetic2enu(float(st["center_lat_deg"]), float(st["center_lon_deg"]), 0.0,
+                                 float(plan["convoy_lat_deg"]), float(plan["convoy_lon_deg"]), 0.0, earth=earth)
+        v = float(ac["airspeed_mps"])
+        lo, hi = limits.get(ac["name"], (0.9 * v, 1.1 * v))
+        out[ac["name"]] = Hold(
+            name=ac["name"], center_e_m=ce, center_n_m=cn,
+            radius_m=float(st.get("flown_radius_m") or st["radius_m"]),
+            direction=1 if ac.get("direction", plan.get("direction", "ccw")) == "ccw" else -1,
+            lap_s=float(st["lap_s"]), exit_e_m=float(r["release_at_e_m"]), exit_n_m=float(r["release_at_n_m"]),
+            release_s=float(r["release_s"]), staging_seq=seq, release_seq=int(r["release_seq"]),
+            airspeed_mps=v, airspeed_min_mps=float(lo), airspeed_max_mps=float(hi))
+    return out
