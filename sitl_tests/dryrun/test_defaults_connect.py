@@ -77,7 +77,7 @@ def test_dryrun_connect_takes_the_vehicles_home_as_the_ground_not_given(tmp_path
         given = tmp_path / "given.toml"
         given.write_text(SCENARIO.format(ground="ground_alt_m = 0.0"))
         rc = main(["dryrun", str(given), "--connect", eps[0], "--out", str(tmp_path / "given"),
-                   "--laps", "1", "--start", "common"])
+                   "--laps", "1", "--start", "common", "--no-land"])
         err = capsys.readouterr().err.strip().splitlines()
         assert rc == 2 and len(err) == 1 and "(0.0 m AMSL, convoy.ground_alt_m) puts the aircraft -464.0 m" in err[0], err
         assert not (tmp_path / "given").exists()
@@ -85,7 +85,8 @@ def test_dryrun_connect_takes_the_vehicles_home_as_the_ground_not_given(tmp_path
         sc = tmp_path / "noground.toml"
         sc.write_text(SCENARIO.format(ground=""))
         out = tmp_path / "out"
-        rc = main(["dryrun", str(sc), "--connect", eps[0], "--out", str(out), "--laps", "1", "--start", "common"])
+        rc = main(["dryrun", str(sc), "--connect", eps[0], "--out", str(out), "--laps", "1", "--start", "common",
+                   "--no-land"])
         cap = capsys.readouterr()
     finally:
         _stop(proc)

@@ -23,7 +23,8 @@ RAW = {"a Python dict": re.compile(r"\{'|': "), "a Python list or tuple": re.com
 @pytest.mark.parametrize("scenario", ["default", "wide_sensor"])
 def test_report_md_has_an_options_table_rounded_figures_and_no_reprs(tmp_path, capsys, scenario):
     out = tmp_path / scenario
-    rc = main(["dryrun", str(MISSIONS / f"{scenario}.toml"), "--out", str(out), "--laps", "1", "--start", "common"])
+    rc = main(["dryrun", str(MISSIONS / f"{scenario}.toml"), "--out", str(out), "--laps", "1", "--start", "common",
+               "--no-land"])
     rep = json.loads((out / "report.json").read_text())
     assert rc == 0 and rep["passed"], rep["failures"]
     md = (out / "report.md").read_text()
