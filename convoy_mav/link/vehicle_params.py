@@ -47,14 +47,16 @@ class LoiterFacts:
 # AP_Param::find gives nullptr), and drops a request while 20 are pending (handle_param_request_read),
 # so "absent" can only be told from silence. Every name is asked at once; the answers that come
 # give the link's round trip; a name still silent GRACE_RTT_FACTOR round trips later (at least
-# GRACE_MIN_S) is asked again together with the names the vehicle did answer (the witnesses). A
-# round in which witnesses were answered and the name was not is evidence that the vehicle lacks
-# it; the witnesses' own losses measure the link. After rounds_needed such rounds (ROUNDS_MIN on a
-# clean link, more when answers are being lost) an optional name is taken as absent, and a
-# required one is an error naming it. A round in which nothing came back (the link, not the
-# vehicle) is no evidence: it is retried until timeout_s.
-GRACE_MIN_S = 0.05          # seconds: the least wait past a request before its silence counts
-GRACE_RTT_FACTOR = 2.0      # a silence counts after this many of the link's round trips
+# GRACE_MIN_S) is asked again together with the names the vehicle did answer (the witnesses,
+# asked last). ArduPilot serves its queue in order and a link keeps it, so a round is over as
+# soon as its witnesses are back (the first batch ends with its first name again for that), or
+# after the grace. A round in which at least half of the witnesses were answered and the name was
+# not is evidence that the vehicle lacks it; the witnesses' own losses measure the link. After
+# rounds_needed such rounds (ROUNDS_MIN on a clean link, more when answers are being lost) an
+# optional name is taken as absent, and a required one is an error naming it. A round in which
+# nothing came back (the link, not the vehicle) is no evidence: it is retried until timeout_s.
+GRACE_MIN_S = 0.1           # seconds: the least wait past a request before its silence counts
+GRACE_RTT_FACTOR = 3.0      # a silence counts after this many of the link's round trips
 FIRST_RETRY_S = 0.5         # seconds: the whole batch again while nothing has answered
 ROUNDS_MIN = 3              # witnessed silent rounds before a name is absent (clean link)
 ROUNDS_MAX = 16             # ... and at most this many however lossy the link looks
@@ -65,7 +67,7 @@ WRONG_ABSENT_P = 1e-4       # accepted chance of calling a parameter absent that
 class _Round:
     t_sent_s: float                 # monotonic
     names: tuple[str, ...]          # asked for the first time or again
-    witnesses: tuple[str, ...]      # answered names asked along (none: the first batch)
+    witnesses: tuple[str, ...]      # asked last: answered names (the first batch: its first name again)
     t_closed_s: float | None = None
 
 
@@ -86,6 +88,10 @@ def rounds_needed(misses: int, trials: int) -> int:
     vehicle has that went unanswered (misses of trials): enough that a present parameter is
     silent that often by loss alone with probability WRONG_ABSENT_P at most."""
     q = (misses + 0.5) / (trials + 1.0)       # a loss estimate that is never 0 from few trials
+    if misses:
+        # losses seen: take the loss one standard error worse than measured (a few dozen
+        # trials measure it roughly; too few rounds would call present parameters absent)
+        q = min(1.0, q + math.sqrt(q * (1.0 - q) / (trials + 1.0)))
     if q >= 1.0:
         return ROUNDS_MAX
     return max(ROUNDS_MIN, min(ROUNDS_MAX, math.ceil(math.log(WRONG_ABSENT_P) / math.log(q))))
@@ -119,8 +125,11 @@ def read_params(link, sysid: int, compid: int, names: tuple[str, ...], *, timeou
             link.send(lambda mav, n=n: mav.param_request_read_send(sysid, compid, n.encode(), -1))
         rounds.append(_Round(now, round_names, witnesses))
 
+    def answers_in(n: str, r: _Round) -> int:
+        return sum(r.t_sent_s <= t <= (r.t_closed_s or math.inf) for t in answers.get(n, ()))
+
     def answered_in(n: str, r: _Round) -> bool:
-        return any(r.t_sent_s <= t <= (r.t_closed_s or math.inf) for t in answers.get(n, ()))
+        return answers_in(n, r) > 0
 
     def grace() -> float:
         t = rtt if rtt is not None else rtt_retried
@@ -130,7 +139,9 @@ def read_params(link, sysid: int, compid: int, names: tuple[str, ...], *, timeou
         return tuple(n for n in want if n not in got and n not in absent)
 
     with link.subscribe(sysid, None, ("PARAM_VALUE",)) as box:
-        ask(want, (), t0)
+        # the first batch ends with its first name again: when that answer is back, every name
+        # the vehicle has was answered before it (or lost)
+        ask(want, want[:1], t0)
         while pending():
             now = time.monotonic()
             if now >= deadline:
@@ -151,15 +162,20 @@ def read_params(link, sysid: int, compid: int, names: tuple[str, ...], *, timeou
                         elif rtt is None:                # none yet: time it from its latest request
                             rtt_retried = max(rtt_retried or 0.0, now - last_sent[pid])
                 msg = box.get(timeout_s=0.0)
-            # a round is over when its grace has passed, or when every witness has answered: the
-            # names asked ahead of them were answered before them or not at all (ArduPilot serves
-            # its queue in order, and a link keeps it)
-            done = bool(r.witnesses) and all(answered_in(n, r) for n in r.witnesses)
+            # a round is over when its grace has passed, or when every witness (asked last) has
+            # been answered as often as it was asked in it: the names asked ahead of them were
+            # answered before them or not at all (ArduPilot serves its queue in order, and a link
+            # keeps it)
+            order = (*r.names, *r.witnesses)
+            done = all(answers_in(n, r) >= order.count(n) for n in r.witnesses)
             if now < r.t_sent_s + grace() and not done:
                 continue
             # the round is over: what did its silence say?
             r.t_closed_s = now
-            witnessed = any(answered_in(n, r) for n in (r.witnesses or r.names))
+            # witnessed: the vehicle answered in it, at least half of the witnesses (a single
+            # answer may be a late one to an earlier round's request, which says nothing of this one)
+            heard = order if len(rounds) == 1 else r.witnesses
+            witnessed = 2 * sum(answered_in(n, r) for n in set(heard)) >= len(set(heard))
             if witnessed:
                 for n in r.names:
                     if n not in got:
