@@ -8,12 +8,24 @@ fake-vehicle dry run (with the SITL's own artifact and parameters, lab.arduplane
 that like is compared with like), and prints coverage, longest gap, flown radius and the worst entry error
 relative to the fleet side by side. Printed figures, not a test; needs ARDUPLANE (lab.arduplane).
 `--fake-only` runs just the fake column (no SITL needed).
+
+`--random K --seed S` flies the first K cells of the randomized matrix instead
+(lab.scenarios.random_cells: convoy bearing and distance, runway heading, cw/ccw, N or N + 1,
+launch interval, one aircraft late, wind, field elevation; the seed is printed, and drawn and
+printed when not given): "real scheduled" on SITL and "fake scheduled" on the fake vehicles, each
+launched one at a time as the crew brief says (ground release from the holds, the late aircraft
+started late) and landed after the watch. Per run: coverage once the fleet has joined (the
+report's window), longest gap, the closest approach between airborne aircraft (report.json
+`separation`, and the landing's), whether every aircraft landed, the worst entry error.
+`--list` prints the cells without flying.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
+import random
 import shutil
 import sys
 import tempfile
@@ -22,6 +34,7 @@ from dataclasses import asdict
 from pathlib import Path
 
 RUNS = ("real common", "real scheduled", "fake common", "fake scheduled")
+RANDOM_RUNS = ("real scheduled", "fake scheduled")
 
 
 def summarise(rep: dict) -> dict:
@@ -29,31 +42,89 @@ def summarise(rep: dict) -> dict:
     cov = rep.get("coverage") or {}
     radii = [a["flown"]["mean_radius_m"] for a in rep.get("aircraft", []) if a.get("flown")]
     rel = [abs(a["relative_slot_error_s"]) for a in rep.get("aircraft", []) if a.get("relative_slot_error_s") is not None]
+    win = rep.get("window_s") or [None, None]
     return {"covered": cov.get("covered_fraction"), "longest_gap_s": cov.get("longest_gap_s"),
+            "window_s": list(win), "continuous_from_s": cov.get("continuous_from_s"),
             "flown_radius_m": round(sum(radii) / len(radii), 1) if radii else None,
             "planned_radius_m": rep.get("planned", {}).get("turn_radius_m"),
             "worst_entry_error_s": round(max(rel), 2) if rel else None,
             "common_offset_s": (rep.get("timing") or {}).get("common_slot_offset_s"),
+            **separation_figures(rep), **landing_figures(rep),
+            "slot_errors_s": {a["aircraft"]: [a.get("slot_error_s"), a.get("relative_slot_error_s")]
+                              for a in rep.get("aircraft", []) if a.get("slot_error_s") is not None},
             "passed": bool(rep.get("passed")), "failures": rep.get("failures", [])[:3]}
 
 
+def _f(v) -> float | None:
+    try:
+        x = float(v)
+    except (TypeError, ValueError):
+        return None
+    return x if math.isfinite(x) else None
+
+
+def separation_figures(rep: dict) -> dict:
+    """The closest approach between airborne aircraft from report.json `separation` (read
+    defensively: a report from before it, or a partial one, gives None): the least-margin approach
+    (horizontal, vertical, 3-D m, pair, phases, time) and per phase the horizontal/vertical m."""
+    sep = rep.get("separation")
+    out: dict = {"closest_m": None, "closest_h_m": None, "closest_v_m": None, "closest": None,
+                 "separated": None, "closest_by_phase": {}}
+    if not isinstance(sep, dict):
+        return out
+    c = sep.get("closest")
+    if isinstance(c, dict):
+        h, v = _f(c.get("horizontal_m")), _f(c.get("vertical_m"))
+        out.update(closest_h_m=h, closest_v_m=v,
+                   closest_m=None if h is None else round(math.hypot(h, v or 0.0), 1),
+                   closest={k: c.get(k) for k in ("pair", "phases", "t_s")})
+    if "separated" in sep:
+        out["separated"] = bool(sep.get("separated"))
+    for p, a in (sep.get("by_phase") or {}).items():
+        if isinstance(a, dict):
+            out["closest_by_phase"][p] = [_f(a.get("horizontal_m")), _f(a.get("vertical_m")), a.get("pair")]
+    return out
+
+
+def landing_figures(rep: dict) -> dict:
+    """Whether every aircraft landed (report.json `landing`; None: no landing in the report) and
+    the landing's closest approach (3-D m)."""
+    land = rep.get("landing")
+    if not isinstance(land, dict):
+        return {"landed": None, "landed_count": None, "landing_closest_m": None}
+    acs = [a for a in land.get("aircraft") or [] if isinstance(a, dict)]
+    n = sum(1 for a in acs if a.get("landed"))
+    all_landed = land.get("all_landed")
+    if all_landed is None:
+        all_landed = bool(acs) and n == len(acs)
+    return {"landed": bool(all_landed), "landed_count": [n, len(acs)],
+            "landing_closest_m": _f(land.get("closest_approach_m"))}
+
+
 def run_cell(cell, runs=RUNS, speedup: float = 10.0, log=print, compensate: bool = True,
-             sim_params: dict | None = None, keep_dir: Path | None = None) -> dict[str, dict]:
-    """Fly the runs of one cell; with keep_dir, each run's dry-run directory (report, telemetry,
-    plan) is kept as keep_dir/<cell>/<run> to take an outlier apart afterwards."""
+             sim_params: dict | None = None, keep_dir: Path | None = None, fake_speedup: float = 25.0) -> dict[str, dict]:
+    """Fly the runs of one cell (a fixed-matrix Cell or a RandomCell); with keep_dir, each run's
+    dry-run directory (report, telemetry, plan) is kept as keep_dir/<cell>/<run> to take an
+    outlier apart afterwards. A random cell is flown as its crew launches it: one at a time at its
+    interval (ground release from the holds), its late aircraft late, landed after the watch."""
     from convoy_mav.dryrun.run import DryRunOptions, run_dryrun
     from convoy_mav.lab.arduplane import SITL_LIKE_PARAMS
-    from convoy_mav.lab.scenarios import cell_toml
+    from convoy_mav.lab.scenarios import RandomCell, cell_toml, random_cell_toml
     from convoy_mav.lab.sitl_dryrun import fleet_for
     from convoy_mav.plan import make_plan
     from convoy_mav.scenario import load_scenario
 
     out: dict[str, dict] = {}
     quiet = lambda *a, **k: None  # noqa: E731
+    crew = isinstance(cell, RandomCell)
     with tempfile.TemporaryDirectory(prefix="convoy-mav-fidelity-") as tmp:
         sc = Path(tmp) / f"{cell.name}.toml"
-        sc.write_text(cell_toml(cell, compensate=compensate))
+        sc.write_text(random_cell_toml(cell, compensate=compensate) if crew else cell_toml(cell, compensate=compensate))
         plan = make_plan(load_scenario(sc))
+        how = {}
+        if crew:    # as `convoy-mav dryrun` flies it: release timing for a one-at-a-time launch, landed
+            how = dict(timing="release" if plan.launch_interval_s > 0 else "mission", late_s=dict(cell.late),
+                       land=True)
         for run in runs:
             where, start = run.split()
             t = time.monotonic()
@@ -61,10 +132,11 @@ def run_cell(cell, runs=RUNS, speedup: float = 10.0, log=print, compensate: bool
                 if where == "real":
                     with fleet_for(plan, speedup=speedup) as fleet:
                         rep = run_dryrun(sc, Path(tmp) / run.replace(" ", "-"),
-                                         DryRunOptions(connect=tuple(fleet.endpoints), start=start), log=quiet)
+                                         DryRunOptions(connect=tuple(fleet.endpoints), start=start, **how), log=quiet)
                 else:       # like with like: the fake flies the SITL's artifact and parameters
                     rep = run_dryrun(sc, Path(tmp) / run.replace(" ", "-"),
-                                     DryRunOptions(start=start, sim_params={**SITL_LIKE_PARAMS, **(sim_params or {})}),
+                                     DryRunOptions(start=start, speedup=fake_speedup,
+                                                   sim_params={**SITL_LIKE_PARAMS, **(sim_params or {})}, **how),
                                      log=quiet)
                 out[run + ("" if compensate else ", comp off")] = summarise(rep)
             except Exception as exc:      # a benchmark row, not a crash: say what failed
@@ -86,7 +158,67 @@ def _cell_text(s: dict) -> str:
         return "no coverage measured"
     e = s["worst_entry_error_s"]
     return (f"{s['covered'] * 100:6.2f} % gap {s['longest_gap_s']:5.1f} s R {s['flown_radius_m']} m "
-            f"entry err {'-' if e is None else f'{e:.2f}'} s")
+            f"entry err {'-' if e is None else f'{e:.2f}'} s closest {_closest_text(s)} "
+            f"landed {_landed_text(s)}")
+
+
+def _closest_text(s: dict) -> str:
+    """'h/v m' of the least-margin approach between airborne aircraft, '-' if not measured."""
+    h, v = s.get("closest_h_m"), s.get("closest_v_m")
+    if h is None:
+        return "-"
+    return f"{h:.0f}/{0.0 if v is None else v:.0f}" + ("" if s.get("separated") is not False else " BELOW")
+
+
+def _landed_text(s: dict) -> str:
+    if s.get("landed") is None:
+        return "-"
+    n = s.get("landed_count") or [None, None]
+    return ("yes" if s["landed"] else "NO") + (f" {n[0]}/{n[1]}" if n[0] is not None else "")
+
+
+def crew_table(results: dict[str, dict[str, dict]], runs=RANDOM_RUNS) -> str:
+    """Markdown table of the randomized matrix: per run coverage % once joined, longest gap s,
+    closest approach between airborne aircraft (horizontal/vertical m), every aircraft landed,
+    worst entry error s."""
+    head = "| cell | " + " | ".join(f"{r}: cover %, gap s, closest h/v m, landed, entry err s" for r in runs) + " |"
+    lines = [head, "|" + "---|" * (1 + len(runs))]
+    for name, row in results.items():
+        cells = []
+        for r in runs:
+            s = row.get(r)
+            if not s:
+                cells.append("not run")
+            elif "error" in s:
+                cells.append("error: " + s["error"][:40].replace("|", "/"))
+            elif s.get("covered") is None:
+                cells.append("- (" + "; ".join(s.get("failures") or [])[:60].replace("|", "/") + ")")
+            else:
+                e = s["worst_entry_error_s"]
+                cells.append(f"{s['covered'] * 100:.2f}, {s['longest_gap_s']:.1f}, {_closest_text(s)}, "
+                             f"{_landed_text(s)}, {'-' if e is None else f'{e:.2f}'}")
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def disagreements(results: dict[str, dict[str, dict]], cover_points: float = 2.0, closest_m: float = 10.0) -> list[str]:
+    """Cells where the fake run does not predict the SITL run: coverage beyond `cover_points`
+    percentage points, or the closest approach (3-D, least-margin sample) beyond `closest_m`."""
+    out = []
+    for name, row in results.items():
+        real, fake = row.get("real scheduled"), row.get("fake scheduled")
+        if not real or not fake or "error" in real or "error" in fake:
+            continue
+        if real.get("covered") is not None and fake.get("covered") is not None:
+            d = 100 * (real["covered"] - fake["covered"])
+            if abs(d) > cover_points:
+                out.append(f"{name}: coverage SITL {100 * real['covered']:.2f} % vs fake {100 * fake['covered']:.2f} %")
+        if real.get("closest_m") is not None and fake.get("closest_m") is not None:
+            d = real["closest_m"] - fake["closest_m"]
+            if abs(d) > closest_m:
+                out.append(f"{name}: closest approach SITL {real['closest_m']:.1f} m ({_closest_text(real)}) vs fake "
+                           f"{fake['closest_m']:.1f} m ({_closest_text(fake)})")
+    return out
 
 
 def table(results: dict[str, dict[str, dict]], runs=None) -> str:
@@ -114,14 +246,38 @@ def table(results: dict[str, dict[str, dict]], runs=None) -> str:
     return "\n".join(lines)
 
 
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected a whole number") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"{text}: expected at least 1")
+    return v
+
+
+def _seed(text: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--seed {text!r}: expected a whole number") from None
+
+
 def main(argv: list[str] | None = None) -> int:
-    from convoy_mav.lab.scenarios import MATRIX
+    from convoy_mav.errors import ConvoyMavError
+    from convoy_mav.lab.scenarios import MATRIX, random_cells
 
     ap = argparse.ArgumentParser(prog="python -m convoy_mav.lab.fidelity", description=__doc__.split("\n\n")[0])
     ap.add_argument("--fake-only", action="store_true", help="only the fake-vehicle columns (no SITL)")
     ap.add_argument("--cell", action="append", help="run only this cell (name as printed); repeatable")
     ap.add_argument("--run", action="append", choices=RUNS, help="fly only this run of each cell; repeatable")
+    ap.add_argument("--random", type=_positive_int, metavar="K",
+                    help="fly the first K cells of the randomized matrix (crew launch, late aircraft, landing) "
+                    "instead of the fixed one")
+    ap.add_argument("--seed", type=_seed, help="seed of the randomized matrix (default: drawn, and printed)")
+    ap.add_argument("--list", action="store_true", help="print the cells (and their scenarios' key figures) without flying")
     ap.add_argument("--speedup", type=float, default=10.0, help="SITL speed-up (default 10)")
+    ap.add_argument("--fake-speedup", type=float, default=25.0, help="fake-vehicle speed-up (default 25)")
     ap.add_argument("--json", metavar="FILE", help="also write the figures here")
     ap.add_argument("--keep-dir", metavar="DIR", help="keep every run's dry-run directory (report, telemetry, "
                     "plan) under DIR/<cell>/<run>")
@@ -134,44 +290,103 @@ def main(argv: list[str] | None = None) -> int:
                     help="print the table of saved --json figures instead of flying (later files add or "
                     "replace runs, e.g. the fake columns of a later run)")
     args = ap.parse_args(argv)
+    extra = {}
+    for kv in args.sim_param:
+        k, sep, v = kv.partition("=")
+        try:
+            if not sep or not k.strip():
+                raise ValueError
+            extra[k.strip()] = float(v)
+        except ValueError:
+            print(f"--sim-param {kv!r}: expected NAME=NUMBER", file=sys.stderr)
+            return 2
     if args.table_from:
         results: dict[str, dict] = {}
-        heads = []
+        heads, seeds = [], set()
         for f in args.table_from:
-            doc = json.loads(Path(f).read_text())
-            heads.append(f"{f}: {doc['date']}, ArduPilot {doc.get('ardupilot_commit') or '-'}")
-            for cell, row in doc["results"].items():
+            try:
+                doc = json.loads(Path(f).read_text())
+                rows = doc["results"]
+            except (OSError, ValueError, KeyError, TypeError) as exc:
+                print(f"--table-from {f}: not a fidelity --json file ({type(exc).__name__}: {exc})", file=sys.stderr)
+                return 2
+            heads.append(f"{f}: {doc.get('date', '-')}, ArduPilot {doc.get('ardupilot_commit') or '-'}"
+                         + (f", seed {doc['seed']}" if doc.get("seed") is not None else ""))
+            if doc.get("seed") is not None:
+                seeds.add(doc["seed"])
+            for cell, row in rows.items():
                 results.setdefault(cell, {}).update(row)
         print("; ".join(heads))
-        print(table(results))
+        if seeds:
+            print(crew_table(results))
+            for d in disagreements(results):
+                print("disagree: " + d)
+        else:
+            print(table(results))
         return 0
-    runs = tuple(r for r in RUNS if r.startswith("fake")) if args.fake_only else RUNS
+    if args.seed is not None and not args.random:
+        print("--seed: chooses the randomized matrix; give --random K too", file=sys.stderr)
+        return 2
+    seed = None
+    if args.random:
+        seed = args.seed if args.seed is not None else random.SystemRandom().randrange(1, 1_000_000)
+        print(f"randomized matrix: seed {seed}, {args.random} cell(s)"
+              + ("" if args.seed is not None else " (seed drawn: give --seed to fly these again)"), flush=True)
+        cells = [c for c in random_cells(seed, args.random) if not args.cell or c.name in args.cell]
+        runs = RANDOM_RUNS
+    else:
+        cells = [c for c in MATRIX if not args.cell or c.name in args.cell]
+        runs = RUNS
+    if args.cell and not cells:
+        print(f"--cell: no cell named {', '.join(args.cell)} in this matrix", file=sys.stderr)
+        return 2
+    if args.fake_only:
+        runs = tuple(r for r in runs if r.startswith("fake"))
     if args.run:
         runs = tuple(r for r in runs if r in args.run)
-    cells = [c for c in MATRIX if not args.cell or c.name in args.cell]
+        if not runs:
+            print(f"--run: none of {', '.join(args.run)} is a run of this matrix", file=sys.stderr)
+            return 2
+    if args.list:
+        for c in cells:
+            print(c.describe() if hasattr(c, "describe") else c.name)
+        return 0
     binary = None
-    if not args.fake_only:
+    if any(r.startswith("real") for r in runs):
         from convoy_mav.lab.arduplane import SitlBinary
         from convoy_mav.lab.netns import enter_private_netns
 
-        binary = SitlBinary.from_env()
-        if binary is None:
-            print("ARDUPLANE is not set: name the ArduPlane SITL binary (or use --fake-only)", file=sys.stderr)
+        try:
+            binary = SitlBinary.from_env()
+            if binary is None:
+                print("ARDUPLANE is not set: name the ArduPlane SITL binary (or use --fake-only)", file=sys.stderr)
+                return 2
+            enter_private_netns()
+        except ConvoyMavError as exc:
+            print(f"fidelity: {exc}", file=sys.stderr)
             return 2
-        enter_private_netns()
     results = {}
     for c in cells:
-        extra = {kv.split("=", 1)[0]: float(kv.split("=", 1)[1]) for kv in args.sim_param}
+        if hasattr(c, "describe"):
+            print(c.describe(), flush=True)
         results[c.name] = run_cell(c, runs, args.speedup, compensate=args.compensation == "on", sim_params=extra,
-                                   keep_dir=Path(args.keep_dir) if args.keep_dir else None)
+                                   keep_dir=Path(args.keep_dir) if args.keep_dir else None,
+                                   fake_speedup=args.fake_speedup)
     print()
     print(f"fidelity benchmark, {time.strftime('%Y-%m-%d')}"
-          + (f", ArduPilot {binary.commit() or 'unknown commit'}" if binary else ""))
-    print(table(results))
+          + (f", ArduPilot {binary.commit() or 'unknown commit'}" if binary else "")
+          + (f", randomized matrix seed {seed}" if seed is not None else ""))
+    if seed is not None:
+        print(crew_table(results, runs))
+        for d in disagreements(results):
+            print("disagree: " + d)
+    else:
+        print(table(results))
     if args.json:
+        cell_doc = {c.name: (c.as_dict() if hasattr(c, "as_dict") else asdict(c)) for c in cells}
         Path(args.json).write_text(json.dumps({"date": time.strftime("%Y-%m-%d"),
                                                "ardupilot_commit": binary.commit() if binary else None,
-                                               "cells": {c.name: asdict(c) for c in cells},
+                                               "seed": seed, "cells": cell_doc,
                                                "results": results}, indent=2) + "\n")
     return 0
 

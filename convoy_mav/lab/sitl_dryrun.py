@@ -1,7 +1,7 @@
 """`python -m convoy_mav.lab.sitl_dryrun SCENARIO [--start common] ...`: the dry run on ArduPlane SITL.
 
-Starts one ArduPlane SITL instance per aircraft of the scenario (home at the scenario's launch
-point, lined up on its launch heading, wind from the scenario's [wind] set as SIM_WIND_SPD /
+Starts one ArduPlane SITL instance per aircraft of the scenario (home where the plan's crew brief
+launches it: the launch point, every aircraft lined up on the one runway heading; wind from the scenario's [wind] set as SIM_WIND_SPD /
 SIM_WIND_DIR), inside a private network namespace, then runs exactly what a user runs against
 vehicles of their own: `convoy-mav dryrun SCENARIO --connect tcp:127.0.0.1:5760 --connect ...`.
 Needs ARDUPLANE (see lab.arduplane).
@@ -13,6 +13,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from convoy_mav.errors import ConvoyMavError
 from convoy_mav.lab.arduplane import ArduPlaneFleet
 from convoy_mav.lab.netns import enter_private_netns
 
@@ -27,17 +28,43 @@ def sitl_params_for(plan, extra: dict[str, float] | None = None) -> dict[str, fl
     return p | dict(extra or {})
 
 
-def fleet_for(plan, *, speedup: float = 10.0, timing: str = "mission", params: dict[str, float] | None = None,
-              keep_dir: str | Path | None = None) -> ArduPlaneFleet:
-    """An ArduPlane SITL fleet set up as the plan expects (sysids, home, wind), each aircraft
-    lined up on the take-off heading its mission's timeline assumes, as a ground crew would."""
-    from convoy_mav.missions.build import build_missions
+def crew_stand(plan) -> tuple[float, float, float, float]:
+    """Where the plan's crew brief (plan.json `crew`, export.crew_brief) stands every aircraft:
+    (lat deg, lon deg, alt m AMSL, the one runway heading deg). The heading is the plan's runway
+    (plan.launch_heading_deg: [launch] heading_deg, or the plan's pick, stated); a plan without
+    one takes the crew brief's, built from the missions as plan.json's is."""
+    heading = getattr(plan, "launch_heading_deg", None)
+    if heading is None:
+        from convoy_mav.export import crew_brief
+        from convoy_mav.missions.build import build_missions
 
-    flights = build_missions(plan, timing=timing)[0].flights
-    heads = [float(f.takeoff_heading_deg) for f in flights]
-    return ArduPlaneFleet(plan.n_aircraft, sysid_base=plan.aircraft[0].sysid,
-                          home=(plan.launch_lat_deg, plan.launch_lon_deg, plan.launch_alt_amsl_m, heads[0]),
-                          headings_deg=heads, speedup=speedup,
+        heading = crew_brief(plan, build_missions(plan)[0])["heading_deg"]
+    return (float(plan.launch_lat_deg), float(plan.launch_lon_deg), float(plan.launch_alt_amsl_m),
+            float(heading) % 360.0)
+
+
+def crew_stand_of(plan_doc: dict) -> list[tuple[float, float, float, float]]:
+    """The same from a plan.json: per aircraft in sysid order (lat, lon, alt AMSL, heading), from
+    its `crew` brief; a plan.json without one stands them at its launch point on heading 0."""
+    crew = plan_doc.get("crew") or {}
+    heading = float(crew.get("heading_deg") or 0.0)
+    rows = {r.get("name"): r for r in crew.get("launch") or []}
+    out = []
+    for a in sorted(plan_doc.get("aircraft") or [], key=lambda a: int(a.get("sysid") or 0)):
+        r = rows.get(a.get("name")) or {}
+        out.append((float(r.get("lat_deg", plan_doc["launch_lat_deg"])), float(r.get("lon_deg", plan_doc["launch_lon_deg"])),
+                    float(r.get("alt_amsl_m", plan_doc["launch_alt_amsl_m"])), heading))
+    return out
+
+
+def fleet_for(plan, *, speedup: float = 10.0, params: dict[str, float] | None = None,
+              keep_dir: str | Path | None = None) -> ArduPlaneFleet:
+    """An ArduPlane SITL fleet set up as the plan expects (sysids, wind), every aircraft standing
+    where the plan's crew brief launches it and lined up on its one runway heading, as a ground
+    crew would (never on per-aircraft headings only the plan knows)."""
+    home = crew_stand(plan)
+    return ArduPlaneFleet(plan.n_aircraft, sysid_base=plan.aircraft[0].sysid, home=home,
+                          headings_deg=[home[3]] * plan.n_aircraft, speedup=speedup,
                           params=sitl_params_for(plan, params), keep_dir=keep_dir)
 
 
@@ -55,9 +82,23 @@ def main(argv: list[str] | None = None) -> int:
 
     extra = {}
     for p in args.param:
-        k, _, v = p.partition("=")
-        extra[k] = float(v)
-    plan = make_plan(load_scenario(args.scenario))
+        k, sep, v = p.partition("=")
+        try:
+            if not sep or not k.strip():
+                raise ValueError
+            extra[k.strip()] = float(v)
+        except ValueError:
+            print(f"sitl_dryrun: --param {p!r}: expected NAME=NUMBER", file=sys.stderr)
+            return 2
+    try:
+        plan = make_plan(load_scenario(args.scenario))
+    except (ConvoyMavError, OSError) as exc:
+        print(f"sitl_dryrun: {exc}", file=sys.stderr)
+        return 2
+    stand = crew_stand(plan)
+    print(f"sitl_dryrun: {plan.n_aircraft} ArduPlane SITL at {stand[0]:.7f}, {stand[1]:.7f} ({stand[2]:.0f} m AMSL), "
+          f"lined up on {stand[3]:.0f} deg ({getattr(plan, 'launch_heading_from', 'the crew brief')}), "
+          f"speed-up {args.speedup:g}", flush=True)
     enter_private_netns()
     with fleet_for(plan, speedup=args.speedup, params=extra, keep_dir=args.keep_dir) as fleet:
         conns = [x for ep in fleet.endpoints for x in ("--connect", ep)]
