@@ -131,3 +131,40 @@ def phase_speed_mps(a: AircraftTiming, ahead_s: float, horizon_s: float, deadban
     dt = ahead_s if abs(ahead_s) > deadband_s else 0.0
     v = a.airspeed_mps * (1.0 - dt / horizon_s)
     return round(min(a.airspeed_max_mps, max(a.airspeed_min_mps, v)), 1)
+
+
+def reslot(behind_s: dict[str, float], slots_behind_s: dict[str, float], lap_s: float) -> dict[str, str]:
+    """Which slot each aircraft on one shared circle keeps: {aircraft: slot (its owner's name)}.
+
+    Aircraft on one circle at one altitude cannot pass each other, so phase keeping must never
+    ask one to: an aircraft far off its own slot (joined late, launched late) that would have to
+    overtake or fall behind a neighbour to reach it is re-slotted instead. Positions are times
+    along the circle behind one common reference point, modulo the lap: `behind_s` each
+    aircraft's (where it is), `slots_behind_s` each slot's (where its planned point is; a slot
+    is named by the aircraft the plan gave it). Of the assignments that keep the aircraft's
+    order round the circle (the N cyclic ones), the plan's own is kept whenever it is one of
+    them; otherwise the one with the least sum of squared timing errors. Pure."""
+    names = list(behind_s)
+    if len(names) < 2 or lap_s <= 0:
+        return {n: n for n in names}
+    ac = sorted(names, key=lambda n: behind_s[n] % lap_s)
+    slots = sorted(names, key=lambda n: slots_behind_s[n] % lap_s)
+
+    def err(a: str, s: str) -> float:
+        return (slots_behind_s[s] - behind_s[a] + 0.5 * lap_s) % lap_s - 0.5 * lap_s
+
+    best, best_cost = None, math.inf
+    for r in range(len(names)):
+        m = {a: slots[(j + r) % len(names)] for j, a in enumerate(ac)}
+        if all(m[a] == a for a in names):
+            return m                      # the plan's assignment keeps the order: keep it
+        cost = sum(err(a, s) ** 2 for a, s in m.items())
+        if cost < best_cost:
+            best, best_cost = m, cost
+    return best
+
+
+def slot_ahead_s(behind_s: dict[str, float], slots_behind_s: dict[str, float], lap_s: float,
+                 slot_of: dict[str, str]) -> dict[str, float]:
+    """Seconds each aircraft is ahead (+) of the slot it keeps (reslot), within half a lap."""
+    return {a: (slots_behind_s[s] - behind_s[a] + 0.5 * lap_s) % lap_s - 0.5 * lap_s for a, s in slot_of.items()}

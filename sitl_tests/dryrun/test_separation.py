@@ -163,3 +163,44 @@ def test_two_aircraft_on_one_slot_fail_naming_the_pair_time_and_phase(tmp_path):
     # the other pairs kept their distance: uav1 is never the one named
     assert all("uav1" not in f for f in sep)
     assert "BELOW THE MINIMUM" in (out / "report.md").read_text()
+
+
+def _flown_run(out: Path, since_s: float):
+    """A dry run's tracks (its report's time base), samples from since_s (plan time) on."""
+    plan = json.loads((out / "plan" / "plan.json").read_text())
+    tb = json.loads((out / "report.json").read_text())["time_base"]
+    tracks = read_tlog(out / "telemetry.tlog")
+    flown = {}
+    for a in plan["aircraft"]:
+        tr = tracks[a["sysid"]]
+        off = tb["tlog_epoch_s"] + tb["t0_vehicle_s"][a["name"]]
+        e, n = tr.enu_m(plan["convoy_lat_deg"], plan["convoy_lon_deg"], earth=earth_of(plan))
+        f = ds.flown_track(a["name"], tr, off, e, n)
+        k = f.t_s >= since_s
+        flown[a["name"]] = replace(f, t_s=f.t_s[k], east_m=f.east_m[k], north_m=f.north_m[k],
+                                   alt_amsl_m=f.alt_amsl_m[k], relative_alt_m=f.relative_alt_m[k],
+                                   groundspeed_mps=f.groundspeed_mps[k])
+    return plan, flown
+
+
+def test_a_late_aircraft_is_reslotted_not_steered_through_its_neighbours(tmp_path):
+    """uav3 starts 12 s late (2.1 entry spacings): its join lands it just behind uav5. Kept to
+    its own slot, phase keeping dragged it through uav5 and then uav4 (0.4 m apart on the circle,
+    coverage 91.8 %, uav3 6.3 s off its slot); re-slotted (control.phase.reslot) it takes uav5's
+    slot, uav5 and uav4 move up one each, and nobody passes anybody."""
+    out = tmp_path / "late"
+    rc = main(["dryrun", str(MISSIONS / "default.toml"), "--out", str(out), "--speedup", "25", "--laps", "2",
+               "--late", "uav3=12", "--no-land"])
+    rep = json.loads((out / "report.json").read_text())
+    assert rep["coverage"]["covered_fraction"] >= 0.995, rep["failures"]
+    assert not any("off its slot" in f or f.startswith("coverage") for f in rep["failures"]), rep["failures"]
+    # what is left is the late join itself, on top of uav5: reported, and it fails the run
+    sep = [f for f in rep["failures"] if f.startswith("separation:")]
+    assert rc == 1 and sep and all("uav3 (" in f and "uav5 (" in f for f in sep), rep["failures"]
+    # ... and it is over by the coverage window: from then on every pair is separated
+    t_from = rep["window_s"][0]
+    assert all(a is None or a["t_s"] < t_from for a in (rep["separation"]["by_phase"].get(p) for p in ("join", "circle"))
+               if a is not None and not a["separated"])
+    plan, flown = _flown_run(out, since_s=t_from)
+    check, _ = ds.measure(plan, flown)
+    assert check.separated and check.by_phase["circle"].horizontal_m > 80.0, check.closest
