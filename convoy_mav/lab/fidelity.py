@@ -366,12 +366,23 @@ def main(argv: list[str] | None = None) -> int:
             print(f"fidelity: {exc}", file=sys.stderr)
             return 2
     results = {}
+
+    def save() -> None:       # after every cell: a long benchmark stopped half-way keeps what it flew
+        if not args.json:
+            return
+        cell_doc = {c.name: (c.as_dict() if hasattr(c, "as_dict") else asdict(c)) for c in cells}
+        Path(args.json).write_text(json.dumps({"date": time.strftime("%Y-%m-%d"),
+                                               "ardupilot_commit": binary.commit() if binary else None,
+                                               "seed": seed, "runs": list(runs), "cells": cell_doc,
+                                               "results": results}, indent=2) + "\n")
+
     for c in cells:
         if hasattr(c, "describe"):
             print(c.describe(), flush=True)
         results[c.name] = run_cell(c, runs, args.speedup, compensate=args.compensation == "on", sim_params=extra,
                                    keep_dir=Path(args.keep_dir) if args.keep_dir else None,
                                    fake_speedup=args.fake_speedup)
+        save()
     print()
     print(f"fidelity benchmark, {time.strftime('%Y-%m-%d')}"
           + (f", ArduPilot {binary.commit() or 'unknown commit'}" if binary else "")
@@ -382,12 +393,7 @@ def main(argv: list[str] | None = None) -> int:
             print("disagree: " + d)
     else:
         print(table(results))
-    if args.json:
-        cell_doc = {c.name: (c.as_dict() if hasattr(c, "as_dict") else asdict(c)) for c in cells}
-        Path(args.json).write_text(json.dumps({"date": time.strftime("%Y-%m-%d"),
-                                               "ardupilot_commit": binary.commit() if binary else None,
-                                               "seed": seed, "cells": cell_doc,
-                                               "results": results}, indent=2) + "\n")
+    save()
     return 0
 
 

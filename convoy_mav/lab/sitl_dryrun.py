@@ -18,9 +18,17 @@ from convoy_mav.lab.arduplane import ArduPlaneFleet
 from convoy_mav.lab.netns import enter_private_netns
 
 
+# ArduPlane refuses to arm a mission holding a DO_LAND_START while RTL_AUTOLAND is 0, its default
+# ("PreArm: DO_LAND_START set and RTL_AUTOLAND disabled", AP_Arming_Plane::mission_checks), and
+# every mission carries its way home behind one (missions.landing): a crew sets it, as here; 2: an
+# RTL goes straight to the landing sequence too (MAV_CMD_DO_LAND_START works with any value).
+RTL_AUTOLAND = 2.0
+
+
 def sitl_params_for(plan, extra: dict[str, float] | None = None) -> dict[str, float]:
-    """SITL parameters that make the simulated world the scenario's: its wind."""
-    p: dict[str, float] = {}
+    """SITL parameters that make the simulated world the scenario's (its wind) and the aircraft
+    what a crew sets up for these missions (RTL_AUTOLAND)."""
+    p: dict[str, float] = {"RTL_AUTOLAND": RTL_AUTOLAND}
     w = plan.scenario.wind
     if w is not None and w.speed_mps > 0:
         p["SIM_WIND_SPD"] = float(w.speed_mps)
