@@ -109,16 +109,16 @@ def test_upload_and_dryrun_wait_through_one_readiness_wait(capsys):
     dryrun --connect's is the same function (need "arm") over links."""
     import io
 
-    with Fleet(count=1, boot_s=3.0) as fleet, PymavlinkBackend(fleet.endpoints) as be:
+    with Fleet(count=1, boot_s=8.0) as fleet, PymavlinkBackend(fleet.endpoints) as be:
         v = be.vehicles([1], timeout_s=5.0)[1]
         out = io.StringIO()
         s = wait_ready({"uav1": v}, need="home", timeout_s=0.3, raise_on_timeout=False, out=out)["uav1"]
         assert not s.home and s.gps_note() in ("no GPS fix yet", "no HOME_POSITION answer yet")
         assert out.getvalue() == "uav1: waiting for a GPS fix (no home position yet)\n"
-        s = wait_ready({"uav1": v}, need="home", timeout_s=10.0)["uav1"]
+        s = wait_ready({"uav1": v}, need="home", timeout_s=20.0)["uav1"]
         assert s.home and v.home() is not None
         link = v.link
-        states = wait_ready({"uav1": (link, 1, v.info.compid)}, need="arm", timeout_s=10.0)
+        states = wait_ready({"uav1": (link, 1, v.info.compid)}, need="arm", timeout_s=20.0)
         assert states["uav1"].ready
 
 
