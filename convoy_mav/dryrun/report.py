@@ -221,6 +221,12 @@ def analyse(plan_doc: dict, *, upload, start, tracks: dict, window: tuple[float,
                      f"(longest gap {cov.longest_gap_s:.1f} s)")
     if not continuous and cov.covered_fraction < plan_doc["covered_fraction"] - PARTIAL_TOLERANCE:
         fails.append(f"coverage {cov.covered_fraction:.1%}; the plan promised {plan_doc['covered_fraction']:.1%}")
+    # the closest approach between airborne aircraft, per phase, each on its own clock (dryrun.separation)
+    from convoy_mav.dryrun.separation import from_tracks as separation_from_tracks
+    rep["separation"], sep_fails = separation_from_tracks(
+        plan_doc, {s.name: (tracks.get(s.sysid), epoch_s + t0_of[s.name]) for s in start.statuses
+                   if t0_of.get(s.name) is not None}, enu_tracks)
+    fails.extend(sep_fails)
     rep["time_base"] = {"tlog_epoch_s": epoch_s, "t0_vehicle_s": t0_of,
                         "t0_ground_estimate_s": {s.name: s.t0_vehicle_s for s in start.statuses}}
     if skew:
@@ -404,6 +410,9 @@ def report_markdown(rep: dict) -> str:
                          f.get("direction") or "-", _fig(f.get("center_offset_m"), 2)])
         lines += _table(["aircraft", "slot error s (relative)", "passes", "dwell s", "flown radius m (min-max)",
                          "planned R m", "commanded m", "dir", "centre off m"], rows)
+    if rep.get("separation"):
+        from convoy_mav.dryrun.separation import markdown_lines as separation_markdown
+        lines += separation_markdown(rep)
     if rep.get("landing"):
         from convoy_mav.control.land import landing_markdown
         lines += landing_markdown(rep["landing"])
