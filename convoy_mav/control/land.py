@@ -25,7 +25,8 @@ What is told to whom, when (the pure part, `LandTarget` / `landing_targets` / `l
   ON_GROUND); its distance from the aircraft's NAV_LAND point (its launch point) is reported,
   and where it stands after its roll-out.
 - closest approach: between every two airborne aircraft (relative altitude above 2 m, not landed)
-  from their newest GLOBAL_POSITION_INT, sampled through the landing (3-D and horizontal).
+  from every GLOBAL_POSITION_INT received, each on its own clock since the landing began,
+  interpolated onto one time grid (3-D and horizontal; `_closest`).
 """
 
 from __future__ import annotations
@@ -247,8 +248,44 @@ def select(targets: list[LandTarget], only: list[str] | None) -> list[LandTarget
 
 # -- the runner -----------------------------------------------------------------------------------
 
+class _Touchdowns:
+    """The link's message hook: per watched sysid the first GLOBAL_POSITION_INT under
+    TOUCHDOWN_ALT_M (every message, not the runner's polling: at 25x a 20 ms poll is 11 m of
+    roll-out); then the caller's own hook."""
+
+    def __init__(self, then: Callable | None):
+        self.then = then
+        self.watch: set[int] = set()
+        self.first: dict[int, tuple[float, float]] = {}
+        self._prev: dict[int, tuple] = {}
+        self.samples: dict[int, list[tuple[float, float, float, float]]] = {}   # (boot s, lat, lon, h)
+
+    def __call__(self, msg) -> None:
+        if msg.get_type() == "GLOBAL_POSITION_INT":
+            sid = msg.get_srcSystem()
+            lat, lon, h = msg.lat / 1e7, msg.lon / 1e7, msg.relative_alt / 1000.0
+            t = msg.time_boot_ms / 1000.0
+            if sid in self.watch and sid not in self.first and h < TOUCHDOWN_ALT_M:
+                prev = self._prev.get(sid)
+                if prev is not None and prev[5] > 0.1 and prev[2] > h:
+                    # the last sample above the ground carried down its glide to 0 m: samples
+                    # far apart (a slow stream, a loaded machine) would otherwise put the
+                    # touchdown somewhere along the roll-out
+                    dt = min(prev[2] / prev[5], max(t - prev[6], 0.0))
+                    lat = prev[0] + prev[3] * dt / 111320.0
+                    lon = prev[1] + prev[4] * dt / (111320.0 * max(math.cos(math.radians(prev[0])), 1e-6))
+                self.first[sid] = (lat, lon)
+            # (lat, lon, h, north m/s, east m/s, sink m/s, boot s)
+            self._prev[sid] = (msg.lat / 1e7, msg.lon / 1e7, h, msg.vx / 100.0, msg.vy / 100.0, msg.vz / 100.0, t)
+            self.samples.setdefault(sid, []).append((t, msg.lat / 1e7, msg.lon / 1e7, h))
+        if self.then is not None:
+            self.then(msg)
+
+
 class _Fleet:
     """Telemetry of the connected aircraft, read from the links' newest messages."""
+
+    touchdowns: _Touchdowns | None = None
 
     def __init__(self, found: dict, targets: list[LandTarget], time_scale: float | None, earth: str):
         self.found, self.targets, self.earth = found, targets, earth
@@ -340,7 +377,8 @@ def land_fleet(plan_dir: str | Path, connections: list[str], *, sysid_map: dict[
         return rep
     if not connections:
         raise LinkError("--connect: missing; expected at least one connection string")
-    with GroundStation(connections, signing_key=signing_key, on_message=on_message) as gs:
+    touchdowns = _Touchdowns(on_message)
+    with GroundStation(connections, signing_key=signing_key, on_message=touchdowns) as gs:
         discovered = None
         if all(a.sysid is None for a in pm.aircraft) and not sysid_map:
             discovered = sorted(gs.discover(timeout_s=min(3.0, discover_timeout_s)))
@@ -354,6 +392,7 @@ def land_fleet(plan_dir: str | Path, connections: list[str], *, sysid_map: dict[
             return rep
         found = gs.require([t.sysid for t in targets], timeout_s=discover_timeout_s)
         fleet = _Fleet(found, targets, time_scale, earth_of(pm.plan))
+        fleet.touchdowns = touchdowns
         for t in targets:      # the position stream, for the leave point and the closest approach
             link = fleet.link(t)
             link.send(lambda mav, t=t: mav.command_long_send(t.sysid, found[t.sysid][1].compid, 511, 0, 33,
@@ -373,7 +412,8 @@ def _run(fleet: _Fleet, targets: list[LandTarget], clients: dict, interval_s: fl
     for t in targets:
         fleet.since(t)                         # each aircraft's clock starts here
     queue = list(targets)
-    next_at = 0.0                              # the next may leave at this time (vehicle s)
+    slot = [0.0]                               # the next may leave at this time (vehicle s)
+    busy = threading.Event()                   # a landing command is in flight
     waiting_since: dict[str, float] = {}
     sending: dict[str, threading.Thread] = {}
     deadline: dict[str, float] = {}
@@ -384,18 +424,25 @@ def _run(fleet: _Fleet, targets: list[LandTarget], clients: dict, interval_s: fl
         print(text, file=out, flush=True)
 
     def send(t: LandTarget, st: LandStatus) -> None:
+        # the next one's slot counts from when this one was told (acknowledged), not from when
+        # it was asked: a slow answer would otherwise shorten the interval in vehicle time
         try:
             st.command = _send_home(clients[t.name], fleet.link(t), t)
+            st.sent_s = fleet.since(t)
+            slot[0] = max(fleet.since(x) for x in targets) + interval_s
             say(f"{t.name} (sysid {t.sysid}): sent home at {st.sent_s:.1f} s ({st.command})")
         except ConvoyMavError as exc:
             st.error = f"refused the landing: {exc}"
+            slot[0] = max(fleet.since(x) for x in targets)    # nobody left: the next one now
             say(f"{t.name} (sysid {t.sysid}): {st.error}")
+        finally:
+            busy.clear()
 
     while not stop.is_set():
         now = {t.name: fleet.since(t) for t in targets}
         ref = max(now.values()) if now else 0.0
         # the next one home: at its slot, as it passes its leave point (or after 1.5 laps)
-        if queue and ref >= next_at:
+        if queue and not busy.is_set() and ref >= slot[0]:
             t = queue[0]
             st = statuses[t.name]
             w = waiting_since.setdefault(t.name, now[t.name])
@@ -407,13 +454,14 @@ def _run(fleet: _Fleet, targets: list[LandTarget], clients: dict, interval_s: fl
             elif (ang is not None and leave_due(ang, t.leave_rad, t.direction)) or now[t.name] - w >= 1.5 * t.lap_s:
                 queue.pop(0)
                 st.sent_s = now[t.name]
+                if fleet.touchdowns is not None:
+                    fleet.touchdowns.watch.add(t.sysid)
                 deadline[t.name] = now[t.name] + (timeout_s if timeout_s is not None else t.timeout_s())
+                busy.set()
                 th = threading.Thread(target=send, args=(t, st), daemon=True, name=f"land {t.name}")
                 th.start()
                 sending[t.name] = th
-                next_at = ref + interval_s
         # who is down, who is late
-        airborne = []
         for t in targets:
             st = statuses[t.name]
             p = fleet.position(t)
@@ -424,6 +472,9 @@ def _run(fleet: _Fleet, targets: list[LandTarget], clients: dict, interval_s: fl
                 down = p is not None and p[2] < TOUCHDOWN_ALT_M
                 if (down or ground) and st.touchdown_s is None and p is not None:
                     st.touchdown_s = now[t.name]
+                    first = fleet.touchdowns.first.get(t.sysid) if fleet.touchdowns is not None else None
+                    if first is not None:
+                        p = (*first, 0.0)
                     st.touchdown_lat_deg, st.touchdown_lon_deg = p[0], p[1]
                     st.touchdown_from_launch_m = fleet.from_launch_m(t, p[0], p[1])
                 if ground and fleet.armed(t) is False and st.touchdown_s is not None:
@@ -434,9 +485,6 @@ def _run(fleet: _Fleet, targets: list[LandTarget], clients: dict, interval_s: fl
                     say(f"{t.name} (sysid {t.sysid}): {st.error}")
             if st.disarmed_s is not None and p is not None:
                 st.stop_from_launch_m = fleet.from_launch_m(t, p[0], p[1])
-            if p is not None and p[2] >= GROUND_ALT_M and st.touchdown_s is None:
-                airborne.append((t, p))
-        _closest(fleet, airborne, rep, ref)
         if not queue and all(st.error or st.disarmed_s is not None for st in statuses.values()):
             # the roll-out: where each stands once stopped (ROLLOUT_S more vehicle seconds)
             done_at = done_at if done_at is not None else ref
@@ -449,6 +497,8 @@ def _run(fleet: _Fleet, targets: list[LandTarget], clients: dict, interval_s: fl
     for th in sending.values():
         th.join(timeout=10.0)
     rep.duration_s = max((fleet.since(t) for t in targets), default=0.0)
+    if fleet.touchdowns is not None:
+        _closest(fleet, targets, statuses, rep)
     for st in statuses.values():
         if stop.is_set() and not st.landed and not st.error:
             st.error = "stopped before it landed"
@@ -470,16 +520,48 @@ def _phase(s: LandStatus) -> str:
     return "going home" if s.sent_s is not None else "on its circle"
 
 
-def _closest(fleet: _Fleet, airborne: list, rep: LandReport, t_s: float) -> None:
-    for i in range(len(airborne)):
-        for j in range(i + 1, len(airborne)):
-            (ta, pa), (tb, pb) = airborne[i], airborne[j]
-            e, n, _ = geodetic2enu(pb[0], pb[1], 0.0, pa[0], pa[1], 0.0, earth=fleet.earth)
-            h = math.hypot(e, n)
-            d = math.hypot(h, pb[2] - pa[2])
-            if rep.closest_m is None or d < rep.closest_m:
-                rep.closest_m, rep.closest_horizontal_m = d, h
-                rep.closest_pair, rep.closest_t_s = (ta.name, tb.name), t_s
+def _closest(fleet: _Fleet, targets: list[LandTarget], statuses: dict, rep: LandReport,
+             step_s: float = 0.2) -> None:
+    """Closest approach between airborne aircraft through the landing, from every position
+    received: each aircraft's samples on its own clock since the landing began (its
+    time_boot_ms less its clock at the start, so vehicles booted at different times compare),
+    interpolated onto one time grid; airborne: above GROUND_ALT_M and not yet touched down."""
+    import numpy as np
+
+    lat0, lon0 = targets[0].land_lat_deg, targets[0].land_lon_deg
+    tr = {}
+    for t in targets:
+        rows = fleet.touchdowns.samples.get(t.sysid) or []
+        t0 = fleet.t0.get(t.name)
+        if len(rows) < 2 or t0 is None:
+            continue
+        a = np.array(sorted(rows))
+        a = a[a[:, 0] >= t0 - 1.0]
+        if len(a) < 2:
+            continue
+        en = np.array([geodetic2enu(la, lo, 0.0, lat0, lon0, 0.0, earth=fleet.earth)[:2] for la, lo in a[:, 1:3]])
+        down = statuses[t.name].touchdown_s
+        tr[t.name] = (a[:, 0] - t0, en[:, 0], en[:, 1], a[:, 3], np.inf if down is None else down)
+    names = sorted(tr)
+    for i, na in enumerate(names):
+        for nb in names[i + 1:]:
+            ta, ea, nna, ha, da = tr[na]
+            tb, eb, nnb, hb, db = tr[nb]
+            lo, hi = max(ta[0], tb[0]), min(ta[-1], tb[-1])
+            if hi <= lo:
+                continue
+            g = np.arange(lo, hi, step_s)
+            pa = [np.interp(g, ta, v) for v in (ea, nna, ha)]
+            pb = [np.interp(g, tb, v) for v in (eb, nnb, hb)]
+            air = (pa[2] >= GROUND_ALT_M) & (pb[2] >= GROUND_ALT_M) & (g < da) & (g < db)
+            if not air.any():
+                continue
+            h = np.hypot(pa[0] - pb[0], pa[1] - pb[1])
+            d = np.where(air, np.hypot(h, pa[2] - pb[2]), np.inf)
+            k = int(np.argmin(d))
+            if rep.closest_m is None or d[k] < rep.closest_m:
+                rep.closest_m, rep.closest_horizontal_m = float(d[k]), float(h[k])
+                rep.closest_pair, rep.closest_t_s = (na, nb), float(g[k])
 
 
 # -- the dry run's report ---------------------------------------------------------------------------

@@ -50,7 +50,8 @@ class _Recorder:
         with self.lock:
             if t == "GLOBAL_POSITION_INT":
                 self.pos.setdefault(msg.get_srcSystem(), []).append(
-                    (msg.time_boot_ms / 1000.0, msg.lat / 1e7, msg.lon / 1e7, msg.relative_alt / 1000.0))
+                    (msg.time_boot_ms / 1000.0, msg.lat / 1e7, msg.lon / 1e7, msg.relative_alt / 1000.0,
+                     msg.vy / 100.0, msg.vx / 100.0, msg.vz / 100.0))
             elif t == "HEARTBEAT" and msg.type != 6:
                 self.armed[msg.get_srcSystem()] = bool(msg.base_mode & 128)
 
@@ -96,20 +97,25 @@ def test_land_brings_all_six_home_one_at_a_time_apart(tmp_path):
     # from the telemetry: on the ground and disarmed at the end, where, when it left its circle
     lat0, lon0 = plan["launch_lat_deg"], plan["launch_lon_deg"]
     t_grid = None
-    tracks = {}
+    tracks, tracks_v = {}, {}
     for a in acs:
         sid = a["sysid"]
         arr = np.array(rec.pos[sid])
         arr = arr[np.argsort(arr[:, 0])]
         e, n = np.array([geodetic2enu(la, lo, 0.0, lat0, lon0, 0.0)[:2] for la, lo in arr[:, 1:3]]).T
         tracks[sid] = (arr[:, 0], e, n, arr[:, 3])
+        tracks_v[sid] = arr[:, 4:7]             # east, north, sink m/s
         assert rec.armed[sid] is False, f"{a['name']} still armed"
         assert arr[-1, 3] < 1.0, f"{a['name']} not on the ground: {arr[-1, 3]:.1f} m"
     touchdown, left = {}, {}
     for a in acs:
         t, e, n, h = tracks[a["sysid"]]
         k = int(np.argmax(h < 0.5))
-        touchdown[a["name"]] = math.hypot(e[k], n[k])
+        # the last sample above 0.5 m carried down its glide to 0 m (its velocity): on a loaded
+        # machine samples can be seconds apart, the next one far along the roll-out
+        ve, vn, vz = tracks_v[a["sysid"]][k - 1]
+        dt = min(h[k - 1] / vz, t[k] - t[k - 1]) if vz > 0.1 else 0.0
+        touchdown[a["name"]] = math.hypot(e[k - 1] + ve * dt, n[k - 1] + vn * dt)
         ce, cn, _ = geodetic2enu(a["center_lat_deg"], a["center_lon_deg"], 0.0, lat0, lon0, 0.0)
         d = np.hypot(e - ce, n - cn)
         r = float(a["radius_m"])
