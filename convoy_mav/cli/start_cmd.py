@@ -31,6 +31,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="vehicle seconds per wall second (default: measured from the vehicles' clocks)")
     p.add_argument("--delay", action="append", default=[], metavar="NAME=S",
                    help="start NAME S vehicle seconds late (rehearsal of a late starter); repeatable")
+    p.add_argument("--crew", action="store_true",
+                   help="the ground crew arms and launches each aircraft (one at a time, as the plan's crew "
+                   "brief says, in any order and at any moment); start arms nothing, takes T0 from the first "
+                   "take-off, takes an aircraft already flying its mission as it is, and releases each hold by "
+                   "position")
     p.add_argument("--release", choices=("position", "clock"), default="position",
                    help="release timing: let each aircraft leave its hold as it passes its exit point on "
                    "the lap that makes its slot, its hold airspeed phasing it onto that beat (default), or "
@@ -71,7 +76,8 @@ def run(args: argparse.Namespace) -> int:
     report = start_fleet(args.plan_dir, args.connect, sysid_map=parse_map(args.map), signing_key=key,
                          duration_s=args.duration, keep_phase=args.keep_phase, time_scale=args.time_scale,
                          phase_reference=args.phase_reference, delays_s=_delays(args.delay),
-                         correct_circle=not args.no_correct, release_by=args.release)
+                         correct_circle=not args.no_correct, release_by=args.release,
+                         start_mode="crew" if args.crew else "scheduled")
     for st in report.statuses:
         if st.release_t_s is not None:
             print(f"{st.name}: released at T0+{st.release_t_s:.1f} s by position, {st.release_phase_s:+.2f} s "

@@ -24,6 +24,7 @@ from __future__ import annotations
 import contextlib
 import math
 import signal
+import statistics
 import sys
 import threading
 import time
@@ -35,10 +36,10 @@ from convoy_mav.control.circle import CircleWindow, FlownCircle
 from convoy_mav.control.correct import (Correction, RadiusRelation, Tolerance, arduplane_gain,
                                         corrected_item, decide, rewrite_upload)
 from convoy_mav.control.phase import (FleetReference, SpeedCommander, fleet_lap_s, flown_angle,
-                                      phase_speed_mps)
+                                      phase_speed_mps, reslot, slot_ahead_s)
 from convoy_mav.control.schedule import AircraftTiming, FleetTiming, Track, timing_from_plan
 from convoy_mav.errors import ConvoyMavError, LinkError
-from convoy_mav.geo import distance_m
+from convoy_mav.geo import distance_m, geodetic2enu
 from convoy_mav.link.connection import DIALECT_AUTOPILOT, GroundStation
 from convoy_mav.link.errors import PrecheckError
 from convoy_mav.link.protocol import MissionClient, Timeouts
@@ -91,6 +92,10 @@ class AircraftStatus:
     flown: FlownCircle | None = None      # newest steady one-lap measurement of the flown circle
     corrections: list[CircleCorrection] = field(default_factory=list)
     phase: str = ""                       # what it is doing (its mission item's role): climbing, holding ...
+    hold_phase_s: float | None = None     # holding: its passes of the exit point against the beat (+ late)
+    release_t_s: float | None = None      # when it was released from its hold (s after T0)
+    release_phase_s: float | None = None  # ... that far off the beat (+ late)
+    release_laps_late: int = 0            # laps after its planned release (a late launch waits)
     _last: tuple[float, float] | None = None                # (t_s, distance to convoy - r)
 
 
@@ -121,9 +126,13 @@ class StartReport:
         out = []
         for a, b in zip(order, order[1:]):
             if a.entries_s and b.entries_s:
-                out.append((a.name, b.name,
-                            self.planned_first_entry_s[b.name] - self.planned_first_entry_s[a.name],
-                            b.entries_s[0] - a.entries_s[0]))
+                planned = self.planned_first_entry_s[b.name] - self.planned_first_entry_s[a.name]
+                # first entries a whole lap apart from the plan's (one joined a lap early or late:
+                # a late launch waits a lap on its hold) are the same slot: compare within a lap
+                d = b.entries_s[0] - a.entries_s[0]
+                lap = self.lap_s
+                measured = planned + ((d - planned + 0.5 * lap) % lap - 0.5 * lap) if lap > 0 else d
+                out.append((a.name, b.name, planned, measured))
         return out
 
     def in_flight(self, name: str) -> dict:
@@ -131,6 +140,10 @@ class StartReport:
         s = self.status(name)
         return {"measured": s.flown.to_json() if s.flown else None,
                 "corrections": [c.to_json() for c in s.corrections]}
+
+
+def _wrap_angle(a: float) -> float:
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def phase_of(role: str, rel_alt_m: float) -> str:
@@ -156,7 +169,9 @@ def format_status(t_s: float, statuses: list[AircraftStatus], spacing: list[str]
         elif not s.started:
             parts.append(f"{s.name}: on the ground")
         elif s.ahead_s is None:
-            parts.append(f"{s.name}: {s.phase or 'en route'}")
+            hold = (f" {s.hold_phase_s:+.1f}s" if s.hold_phase_s is not None and s.phase.startswith("holding")
+                    and s.release_t_s is None else "")
+            parts.append(f"{s.name}: {s.phase or 'en route'}{hold}")
         else:
             v = f" v={s.speed_cmd_mps:.1f}" if s.speed_cmd_mps is not None else ""
             parts.append(f"{s.name}: {s.ahead_s:+6.1f}s{v}")
@@ -303,7 +318,11 @@ class _Session:
         """T0 on each vehicle's own clock: common start arms all, then all into AUTO at once;
         the scheduled start prepares each (ArduPlane: AUTO on the ground) and starts it later."""
         names = list(self.by_name)
-        if start_mode == "common":
+        if start_mode == "crew":
+            # the crew arms and launches each aircraft; T0 is its first take-off (crew_launched)
+            self.t0 = {n: self.clocks[n].now_s() for n in names}
+            self.crew_t0_set = False
+        elif start_mode == "common":
             errs = all_at_once(names, lambda n: arm_in_place(self.clients[n], self.info(n), self.by_name[n],
                                                                arm_timeout_s))
             if errs:
@@ -327,6 +346,24 @@ class _Session:
             self.st[n].t0_vehicle_s = self.t0[n]
             self.st[n].time_scale = self.clocks[n].rate
 
+    def crew_launched(self, name: str) -> bool:
+        """Crew start: the aircraft is armed (the crew launched it, or it was flying its mission
+        already when start began: taken as it is). The first take-off seen sets T0 so that this
+        aircraft's planned launch (plan.json start_s) is now."""
+        a = self.by_name[name]
+        info = self.links[name].vehicles().get(a.sysid)
+        if info is None or not info.armed:
+            return False
+        if not getattr(self, "crew_t0_set", True):
+            self.crew_t0_set = True
+            pos = self.links[name].latest(a.sysid, "GLOBAL_POSITION_INT")
+            airborne = pos is not None and pos.relative_alt > 10_000      # mm: already flying
+            if not airborne:
+                for n in self.by_name:
+                    self.t0[n] = self.clocks[n].now_s() - a.start_s
+                    self.st[n].t0_vehicle_s = self.t0[n]
+        return True
+
     def spawn(self, name: str, what: Callable[[], None], flag: str | None) -> None:
         def act():
             try:
@@ -346,6 +383,90 @@ class _Session:
             self._role_cache[name] = {int(it["seq"]): str(it.get("role", ""))
                                       for it in (ac.get("timeline") or {}).get("items") or []}
         return self._role_cache[name]
+
+    # -- the hold ---------------------------------------------------------------------------
+    def hold_releases(self) -> dict:
+        from convoy_mav.control.release import HoldRelease, holds_from_plan
+
+        limits = {a.name: (a.airspeed_min_mps, a.airspeed_max_mps) for a in self.ft.aircraft}
+        self._hold_pos_t: dict[str, int] = {}
+        self._hold_speed: dict[str, tuple[float, float]] = {}
+        self._beat_offset: float | None = None
+        self.beat_lap_s: float | None = None     # the circle's lap as measured (retime), once known
+        self._holds = {n: HoldRelease(h) for n, h in holds_from_plan(self.pm.plan, limits).items()}
+        return self._holds
+
+    def slot_phase_s(self, name: str, t_pass_s: float) -> float:
+        """Seconds a pass of the hold's exit at t_pass_s would put the aircraft behind (+) or
+        ahead (-) of its slot: the slot's planned point on the circle (control.schedule.Track,
+        re-timed to the lap flown) when the aircraft reaches its join after the leg from E."""
+        leg_s, th_j = self._join_geometry(name)
+        tr = self.tracks[name]
+        a = self.by_name[name]
+        d = _wrap_angle(a.direction * (th_j - tr.planned_angle(t_pass_s + leg_s)))
+        return -d / (2.0 * math.pi) * tr.lap_s
+
+    def _join_geometry(self, name: str) -> tuple[float, float]:
+        """(leg E -> J in seconds, J's angle about the circle centre) from plan.json."""
+        cache = self.__dict__.setdefault("_join_geo", {})
+        if name not in cache:
+            ac = next(x for x in self.pm.plan["aircraft"] if x["name"] == name)
+            r = next(x for x in self.pm.plan.get("schedule") or [] if x.get("name") == name)
+            ev = {e["name"]: e for e in (ac.get("timeline") or {}).get("events") or []}
+            j = ev["join"]
+            cache[name] = (float(r["join_s"]) - float(r["release_s"]),
+                           math.atan2(float(j["n_m"]) - float(ac["center_n_m"]), float(j["e_m"]) - float(ac["center_e_m"])))
+        return cache[name]
+
+    def hold_step(self, name: str, hr) -> None:
+        """Feed the newest position of a holding aircraft to its release; act on what it decides."""
+        a, s = self.by_name[name], self.st[name]
+        pos = self.links[name].latest(a.sysid, "GLOBAL_POSITION_INT", max_age_s=2.0)
+        if pos is None or self._hold_pos_t.get(name) == pos.time_boot_ms:
+            return
+        self._hold_pos_t[name] = pos.time_boot_ms
+        t_s = pos.time_boot_ms / 1000.0 - self.t0[name]
+        cur = self.links[name].latest(a.sysid, "MISSION_CURRENT")
+        ft = self.ft
+        e, n, _u = geodetic2enu(pos.lat / 1e7, pos.lon / 1e7, 0.0, ft.convoy_lat_deg, ft.convoy_lon_deg, 0.0,
+                                earth=a.earth)
+        from convoy_mav.control.release import fleet_offset_s
+
+        offset = fleet_offset_s(self._holds, self._beat_offset)
+        step = hr.step(t_s, e, n, int(cur.seq) if cur is not None else None, offset_s=offset,
+                       beat_s=self.tracks[name].lap_s, phase_of=lambda tp: self.slot_phase_s(name, tp))
+        s.hold_phase_s = step.phase_error_s
+        client = self.clients[name]
+        if step.release and self._beat_offset is None:
+            self._beat_offset = offset          # the fleet's beat, from the first release on
+        if step.release:
+            s.release_t_s, s.release_phase_s = t_s, step.phase_error_s
+            s.release_laps_late = int(round((step.target_s - hr.h.release_s) / hr.h.lap_s)) if step.target_s else 0
+            seq, v0 = hr.h.release_seq, hr.h.airspeed_mps
+            changed = self._hold_speed.get(name, (0.0, v0))[1] != v0
+
+            def go():
+                client.set_current(seq)
+                if changed:                  # fly the leg to the join at the planned airspeed
+                    try:
+                        change_speed(client, v0)
+                    except ConvoyMavError:
+                        s.speed_failures += 1
+            self.spawn(name, go, "released")
+            return
+        if step.speed_mps is None:
+            return
+        last_t, last_v = self._hold_speed.get(name, (-1e9, hr.h.airspeed_mps))
+        if abs(step.speed_mps - last_v) >= 0.3 and t_s - last_t >= 1.5:
+            self._hold_speed[name] = (t_s, step.speed_mps)
+            s.speed_cmd_mps = step.speed_mps
+            def phase_speed(v=step.speed_mps):
+                try:
+                    change_speed(client, v)
+                except ConvoyMavError:
+                    s.speed_failures += 1      # not fatal: the next step asks again
+                    self._hold_speed[name] = (-1e9, last_v)
+            self.spawn(name, phase_speed, None)
 
     # -- measuring --------------------------------------------------------------------------
     def sample(self, a: AircraftTiming, report: StartReport, correct: bool) -> bool:
@@ -433,14 +554,17 @@ class _Session:
         self.threads.append(th)
 
     def retimed_entries(self, report: StartReport) -> None:
-        """The planned first-entry point of each aircraft, timed on its re-timed track."""
-        if report.retimed_lap_s is None:
+        """The planned first-entry point of each aircraft, timed on its re-timed track (of the
+        slot it kept: phase keeping re-slots an aircraft rather than pass a neighbour)."""
+        slot_of = getattr(self, "slot_of", {})
+        if report.retimed_lap_s is None and all(k == v for k, v in slot_of.items()):
             return
         for a in self.ft.aircraft:
-            if a.first_entry_s is None or a.name not in self.t0:
+            b = self.by_name.get(slot_of.get(a.name, a.name), a)
+            if b.first_entry_s is None or a.name not in self.t0:
                 continue
-            angle = Track(a, self.ft).planned_angle(a.first_entry_s)     # where the plan enters
-            tr = self.tracks[a.name]
+            angle = Track(b, self.ft).planned_angle(b.first_entry_s)     # where the plan enters
+            tr = self.tracks[b.name]
             t_end = self.since_t0(a.name)
             report.retimed_entries[a.name] = (t_end + tr.ahead_s(angle, t_end), tr.lap_s)
 
@@ -457,18 +581,40 @@ class _Session:
         report.retimed_lap_s = lap
 
     # -- phase keeping ----------------------------------------------------------------------
+    def slot_ahead(self, now: dict[str, float]) -> dict[str, float]:
+        """On one shared circle: each settled aircraft's timing error (s, + ahead) against the
+        slot it keeps (phase.reslot: the order round the circle is kept, so no aircraft is steered
+        through its neighbour; one far off its slot takes the one its place makes its own, and
+        the aircraft between shift up); {} otherwise (circles of their own: nobody to pass)."""
+        if len({(a.center_lat_deg, a.center_lon_deg, a.radius_m, a.direction) for a in self.ft.aircraft}) != 1:
+            return {}
+        on = [n for n in now if self.st[n].ahead_s is not None and self.fleet_ref.settled(n, now[n])]
+        if len(on) < 2:
+            return {}
+        t, tr0 = now[on[0]], self.tracks[on[0]]
+        lap = tr0.lap_s
+        # where each slot's planned point is and where each aircraft is, as time behind on[0]'s slot
+        slots = {n: (-tr0.ahead_s(self.tracks[n].planned_angle(t), t)) % lap for n in on}
+        behind = {n: slots[n] - self.st[n].ahead_s for n in on}
+        kept = reslot(behind, slots, lap)
+        self.slot_of = {**getattr(self, "slot_of", {}), **kept}
+        return slot_ahead_s(behind, slots, lap, kept)
+
     def keep_phase(self, fresh: list[AircraftTiming], report: StartReport, horizon_s: float) -> None:
         now = {a.name: self.since_t0(a.name) for a in self.ft.aircraft
                if self.st[a.name].started and not self.st[a.name].error}
         # "with respect to the other UAVs" (section IV): the spacing is what matters, so the
         # reference is the fleet's (settled, fresh) median timing error
         ref = self.fleet_ref.reference_s(now) if self.o["phase_reference"] == "fleet" else 0.0
+        ahead = self.slot_ahead(now)     # shared circle: against the slot each keeps (phase.reslot)
+        if ahead and ref is not None and self.o["phase_reference"] == "fleet":
+            ref = statistics.median(ahead.values())
         for a in fresh:
             s, sc = self.st[a.name], self.speeds[a.name]
             if ref is None or not self.fleet_ref.settled(a.name, now[a.name]):
                 want = a.airspeed_mps      # no reference yet, or still joining
             else:
-                want = phase_speed_mps(a, s.ahead_s - ref, horizon_s, self.o["deadband_s"])
+                want = phase_speed_mps(a, ahead.get(a.name, s.ahead_s) - ref, horizon_s, self.o["deadband_s"])
             v = sc.next_mps(want, now[a.name])
             if v is None:
                 continue
@@ -553,7 +699,7 @@ def start_fleet(plan_dir: str | Path, connections: list[str], *, sysid_map: dict
                 discover_timeout_s: float = 5.0, timeouts: Timeouts = Timeouts(),
                 on_message: Callable | None = None, start_mode: str = "scheduled",
                 correct_circle: bool | None = None, tolerance: Tolerance = Tolerance(),
-                max_corrections: int = 4) -> StartReport:
+                max_corrections: int = 4, release_by: str = "position") -> StartReport:
     """Start each aircraft at its scheduled offset, measure and correct its circle, and monitor
     (and with keep_phase, keep) its phase; return what was measured.
 
@@ -574,6 +720,9 @@ def start_fleet(plan_dir: str | Path, connections: list[str], *, sysid_map: dict
     older than stale_s (default an eighth of a lap); see FleetReference.
     speed_step_mps / speed_interval_s: rate limit of speed commands (see SpeedCommander).
     on_message(msg): called with every message received (e.g. a telemetry recorder).
+    release_by: release timing's holds are released "position" (default: as each aircraft passes
+    its exit point on the lap that makes its slot, its hold airspeed phasing it onto that beat;
+    control.release) or "clock" (at release_s on its own clock, wherever it is on the hold).
     Ctrl-C ends monitoring and leaves the aircraft flying their missions (loitering on their
     circles); if keep-phase changed an airspeed, the planned airspeed is restored.
     """
@@ -581,12 +730,14 @@ def start_fleet(plan_dir: str | Path, connections: list[str], *, sysid_map: dict
     pm = load_plan_missions(plan_dir)
     delays_s = delays_s or {}
     correct = _check_args(pm, start_mode, keep_phase, phase_reference, delays_s, correct_circle)
+    if release_by not in ("position", "clock"):
+        raise LinkError(f"release_by {release_by!r}; expected 'position' or 'clock'")
     if deadband_s is None:
         deadband_s = phase_deadband_s(pm.plan)
     opts = {"time_scale": time_scale, "lap_s": None, "settle_s": settle_s, "stale_s": stale_s,
             "speed_interval_s": speed_interval_s, "speed_step_mps": speed_step_mps, "tolerance": tolerance,
             "max_corrections": max_corrections, "on_circle_tol": on_circle_tol, "deadband_s": deadband_s,
-            "phase_reference": phase_reference, "out": out}
+            "phase_reference": phase_reference, "out": out, "release_by": release_by}
     with GroundStation(connections, signing_key=signing_key, on_message=on_message) as gs:
         discovered = None
         if all(a.sysid is None for a in pm.aircraft) and not sysid_map:
@@ -655,10 +806,14 @@ def _monitor(ses: _Session, report: StartReport, stop: threading.Event, *, durat
              status_period_s: float, timeouts: Timeouts, out) -> None:
     """The loop after T0: start and release on schedule, measure, correct, keep phase, print."""
     ft, st = ses.ft, ses.st
-    to_start = {} if start_mode == "common" else {a.name: a.start_s + delays_s.get(a.name, 0.0)
-                                                  for a in ft.aircraft}
+    to_start = {} if start_mode in ("common", "crew") else {a.name: a.start_s + delays_s.get(a.name, 0.0)
+                                                            for a in ft.aircraft}
+    crew = start_mode == "crew"
     to_release = {a.name: a.release_s + delays_s.get(a.name, 0.0) for a in ft.aircraft
                   if a.release_s is not None and a.release_seq is not None}
+    holds = ses.hold_releases() if ses.o.get("release_by", "position") == "position" else {}
+    for name in holds:
+        to_release.pop(name, None)           # released by position instead of on the clock
     tty = hasattr(out, "isatty") and out.isatty()
     last_print = -1e9
     reported: set[str] = set()
@@ -672,6 +827,10 @@ def _monitor(ses: _Session, report: StartReport, stop: threading.Event, *, durat
                     to_release.pop(s.name, None)
             if reported and len(reported) == len(ses.statuses):
                 break                   # every aircraft refused: nothing left to monitor
+            if crew:
+                for s in ses.statuses:
+                    if not s.started and ses.crew_launched(s.name):
+                        s.started = True
             for name in list(to_start):
                 if ses.since_t0(name) >= to_start[name]:
                     del to_start[name]
@@ -682,6 +841,8 @@ def _monitor(ses: _Session, report: StartReport, stop: threading.Event, *, durat
                 if st[name].started and ses.since_t0(name) >= to_release[name]:
                     del to_release[name]
                     ses.spawn(name, lambda n=name: ses.clients[n].set_current(ses.by_name[n].release_seq), "released")
+            for name in [n for n, hr in holds.items() if st[n].started and not st[n].error and not hr.released]:
+                ses.hold_step(name, holds[name])
             fresh = [a for a in ft.aircraft if st[a.name].started and not st[a.name].error
                      and ses.sample(a, report, correct)]
             ses.retime(report)
@@ -692,6 +853,7 @@ def _monitor(ses: _Session, report: StartReport, stop: threading.Event, *, durat
                 line = ses.status_line()
                 print(("\r" + line + "\033[K") if tty else line, file=out, end="" if tty else "\n", flush=True)
             if duration_s is not None and not to_start and not to_release \
+                    and all(hr.released or st[n].error for n, hr in holds.items()) \
                     and min(ses.since_t0(a.name) for a in ft.aircraft) >= duration_s:
                 break
             # sleep to the next scheduled action if it is sooner (at 20x, 20 ms is 0.4 s)

@@ -50,6 +50,7 @@ class Hold:
     airspeed_mps: float         # planned (commanded) airspeed, and the range phase keeping may use
     airspeed_min_mps: float
     airspeed_max_mps: float
+    beat_s: float = 0.0         # the slot's period: the protection circle's lap as flown (0: lap_s)
 
 
 @dataclass(frozen=True)
@@ -91,10 +92,15 @@ class HoldRelease:
         d = math.hypot(e_m - self.h.center_e_m, n_m - self.h.center_n_m)
         return seq == self.h.staging_seq and abs(d - self.h.radius_m) <= 0.3 * self.h.radius_m
 
-    def step(self, t_s: float, e_m: float, n_m: float, seq: int | None, offset_s: float = 0.0) -> Step:
+    def step(self, t_s: float, e_m: float, n_m: float, seq: int | None, offset_s: float = 0.0,
+             beat_s: float | None = None, phase_of=None) -> Step:
         """One position sample (vehicle s after T0, ENU m); what to command. `offset_s`: the
         fleet's common offset from the plan's beats (fleet_offset_s): what every aircraft shares
-        of the timeline's error is kept, not fought; only each one's own phase is removed."""
+        of the timeline's error is kept, not fought; only each one's own phase is removed.
+        `beat_s`: the lap the fleet is measured to fly on its circle (None: the plan's): a slot
+        recurs every circle lap, and a hold at another layer laps at another rate. `phase_of(t)`:
+        seconds a pass of E at t is behind (+) the slot's own beat, from the slot's planned track
+        on the circle as start re-times it (None: the plan's beats, release_s + k * beat)."""
         h = self.h
         if self.released or not self.on_hold(e_m, n_m, seq):
             self._prev = None
@@ -118,8 +124,10 @@ class HoldRelease:
         t_pass = t_s + togo / omega           # when it passes E at the speed it flies now
         # its phase is where it is against the beat, timed at the planned rate: a position, not
         # a forecast at today's airspeed (which the phasing itself changes)
-        self.phase_abs_s = wrap(t_s + togo * h.lap_s / TWO_PI - h.release_s, h.lap_s)
-        phase = wrap(self.phase_abs_s - offset_s, h.lap_s)
+        beat = beat_s or h.beat_s or h.lap_s
+        t_nom = t_s + togo * h.lap_s / TWO_PI
+        self.phase_abs_s = wrap(phase_of(t_nom) if phase_of is not None else t_nom - h.release_s, beat)
+        phase = wrap(self.phase_abs_s - offset_s, beat)
         beat0 = t_pass - phase                  # the (fleet's) beat this pass is nearest to
         target = max(beat0, h.release_s + offset_s)
         self.settled = self._arc >= self.min_arc_rad
@@ -140,9 +148,9 @@ class HoldRelease:
         if release:
             self.released = True
             return Step(None, True, phase, target)
-        return Step(self._phasing_speed(phase), False, phase, target)
+        return Step(self._phasing_speed(phase, beat), False, phase, target)
 
-    def _phasing_speed(self, phase: float) -> float:
+    def _phasing_speed(self, phase: float, beat: float) -> float:
         """The airspeed that moves the passes onto the beat soonest: faster to make them `a`
         seconds earlier (a = phase mod lap), or slower to make them lap - a later, whichever
         takes less flight at the speed limit (kept once chosen unless the other gets much cheaper);
@@ -151,15 +159,15 @@ class HoldRelease:
         if abs(phase) <= self.phase_tolerance_s:
             self._sense = 0
             return h.airspeed_mps
-        a = phase % h.lap_s
+        a = phase % beat
         up = h.airspeed_max_mps - h.airspeed_mps
         down = h.airspeed_mps - h.airspeed_min_mps
         t_fast = a * h.airspeed_mps / up if up > 0 else math.inf
-        t_slow = (h.lap_s - a) * h.airspeed_mps / down if down > 0 else math.inf
+        t_slow = (beat - a) * h.airspeed_mps / down if down > 0 else math.inf
         if self._sense == 0 or (self._sense > 0 and t_slow < 0.67 * t_fast) \
                 or (self._sense < 0 and t_fast < 0.67 * t_slow):
             self._sense = 1 if t_fast <= t_slow else -1
-        shift = a if self._sense > 0 else a - h.lap_s        # + earlier, - later (seconds)
+        shift = a if self._sense > 0 else a - beat           # + earlier, - later (seconds)
         if abs(phase) < 1.0:
             shift = phase                                      # nearly there: the short way
         frac = max(-1.0, min(1.0, shift / 1.0))
@@ -212,5 +220,6 @@ def holds_from_plan(plan: dict, airspeed_limits: dict[str, tuple[float, float]] 
             direction=1 if ac.get("direction", plan.get("direction", "ccw")) == "ccw" else -1,
             lap_s=float(st["lap_s"]), exit_e_m=float(r["release_at_e_m"]), exit_n_m=float(r["release_at_n_m"]),
             release_s=float(r["release_s"]), staging_seq=seq, release_seq=int(r["release_seq"]),
-            airspeed_mps=v, airspeed_min_mps=float(lo), airspeed_max_mps=float(hi))
+            airspeed_mps=v, airspeed_min_mps=float(lo), airspeed_max_mps=float(hi),
+            beat_s=float((plan.get("missions") or {}).get("lap_s") or plan.get("lap_s") or 0.0))
     return out

@@ -123,13 +123,25 @@ def run_dryrun(scenario_path: str | Path, out_dir: str | Path, options: DryRunOp
     else:
         scenario = load_scenario(src)
         plan = make_plan(scenario)
+        if options.start == "common" and plan.launch_interval_s > 0 and len(plan.aircraft) > 1:
+            raise PlanError(f"--start common starts every aircraft at T0; the scenario launches one every "
+                            f"{plan.launch_interval_s:g} s ([launch] interval_s): use the scheduled start")
         def write_plan(plan_dir: Path) -> None:
             write_plan_dir(plan, plan_dir, timing=options.timing)
 
-        def replan(plan_dir: Path, facts: dict) -> None:
-            """Plan again with what the vehicles say (parameters, field elevation)."""
+        def replan(plan_dir: Path, facts: dict, stands: dict | None = None) -> None:
+            """Plan again with what the vehicles say (parameters, field elevation; with stands,
+            where they stand and the heading they face: link.survey)."""
+            sc = scenario
+            if stands:
+                from convoy_mav.export import LAUNCH_HEADING_TOLERANCE_DEG, LAUNCH_POSITION_TOLERANCE_M
+                from convoy_mav.link.survey import launch_from_stands, scenario_with_launch
+
+                sc = scenario_with_launch(sc, *launch_from_stands(
+                    stands, position_tolerance_m=LAUNCH_POSITION_TOLERANCE_M,
+                    heading_tolerance_deg=LAUNCH_HEADING_TOLERANCE_DEG))
             shutil.rmtree(plan_dir)
-            write_plan_dir(make_plan(scenario_with_vehicle_facts(scenario, facts)), plan_dir,
+            write_plan_dir(make_plan(scenario_with_vehicle_facts(sc, facts)), plan_dir,
                            timing=options.timing)
     result: dict = {}
 
@@ -242,11 +254,17 @@ def _fly_on(tmp: Path, plan_dir: Path, plan_doc: dict, endpoints: list[str], win
     from convoy_mav.export import read_plan_dir
     from convoy_mav.link.vehicle_params import mismatches
 
-    ready, facts = _meet_vehicles(endpoints, plan_doc, options, log)
+    from convoy_mav.link.launch_check import stand_problems
+
+    ready, facts, stands = _meet_vehicles(endpoints, plan_doc, options, log)
     if options.connect:
         flown["ready"] = ready
     flown["vehicle_params"] = {n: f.as_dict() for n, f in facts.items()}
     differ = sorted({m for f in facts.values() for m in mismatches(plan_doc, f)})
+    # where the vehicles stand and the heading they face, against the plan's crew brief
+    stood = [p for n, st in stands.items()
+             for p in stand_problems(plan_doc, n, st.sysid, home=(st.lat_deg, st.lon_deg), heading_deg=st.heading_deg)]
+    differ += stood
     if differ:
         if replan is None:
             log("vehicles differ from the plan directory's assumptions (flown as it is):")
@@ -256,7 +274,7 @@ def _fly_on(tmp: Path, plan_dir: Path, plan_doc: dict, endpoints: list[str], win
             log("planned again with what the vehicles say:")
             for d in differ:
                 log(f"  {d}")
-            replan(plan_dir, facts)
+            replan(plan_dir, facts, stands if stood else None)
             plan_doc, _m = read_plan_dir(plan_dir)
             window = _window(plan_doc, options.laps, options.settle_laps)
             t_from, t_to = window
@@ -308,7 +326,7 @@ def _land(plan_dir: Path, endpoints: list[str], options: DryRunOptions, rec, sta
                       position_rate_hz=options.position_hz * (1.0 if options.connect else options.speedup))
 
 
-def _meet_vehicles(endpoints: list[str], plan_doc: dict, options: DryRunOptions, log) -> tuple[dict, dict]:
+def _meet_vehicles(endpoints: list[str], plan_doc: dict, options: DryRunOptions, log) -> tuple[dict, dict, dict]:
     """One session with the vehicles before upload: wait until each plan aircraft's vehicle is
     heard and ready to arm (fix, home, pre-arm checks; printed per vehicle for vehicles the user
     runs), then read its loiter facts (link.vehicle_params). Returns (what each said it is, facts)."""
@@ -331,7 +349,17 @@ def _meet_vehicles(endpoints: list[str], plan_doc: dict, options: DryRunOptions,
                      "mav_type": found[s][1].mav_type, "link": found[s][0].endpoint.url}
                  for n, (s, _ap) in acs.items()}
         facts = {n: loiter_facts(n, found[s][0], s, found[s][1].compid, ap) for n, (s, ap) in acs.items()}
-    return ready, facts
+        from convoy_mav.link.launch_check import read_stands
+        from convoy_mav.link.survey import Stand
+
+        seen = read_stands({n: (found[s][0], s, found[s][1].compid) for n, (s, _ap) in acs.items()})
+        stands = {}
+        for n, (s, _ap) in acs.items():
+            home = found[s][0].latest(s, "HOME_POSITION")
+            if home is not None:
+                stands[n] = Stand(n, s, home.latitude / 1e7, home.longitude / 1e7, home.altitude / 1000.0,
+                                  seen[n][1])
+    return ready, facts, stands
 
 
 class _LogWriter:

@@ -44,7 +44,7 @@ MAV_CMD_DO_CHANGE_SPEED = 178
 MAV_CMD_DO_SET_MISSION_CURRENT = 224
 ARDUPLANE_MANUAL = 0
 ARDUPLANE_AUTO = 10
-START_MODES = ("scheduled", "common")
+START_MODES = ("scheduled", "common", "crew")   # crew: the ground crew arms and launches; start watches
 PX4_AUTO_MISSION = (4 << 16) | (4 << 24)     # main mode AUTO, sub mode MISSION
 _TIME_MSGS = ("SYSTEM_TIME", "GLOBAL_POSITION_INT", "ATTITUDE", "LOCAL_POSITION_NED")
 

@@ -8,8 +8,21 @@ join times, transit layers and checks, `ardupilot` / `px4` write the items and k
 autopilot refuses. Files are written by convoy_mav.export and convoy_mav.formats.
 """
 
-from convoy_mav.missions.build import Fleet, build_fleet, build_missions, options_from_plan, schedule, validate
-from convoy_mav.missions.timeline import Flight, Options, Separation
+import importlib
+
+# loaded on first use: a module that needs only MissionItem (the upload path) must not pay for
+# the planner, the timeline and the geodesy at start-up
+_LAZY = {"Fleet": "build", "build_fleet": "build", "build_missions": "build", "options_from_plan": "build",
+         "schedule": "build", "validate": "build", "Flight": "timeline", "Options": "timeline",
+         "Separation": "timeline"}
+
+
+def __getattr__(name: str):
+    mod = _LAZY.get(name)
+    if mod is None:
+        raise AttributeError(f"module 'convoy_mav.missions' has no attribute {name!r}")
+    return getattr(importlib.import_module(f"convoy_mav.missions.{mod}"), name)
+
 
 __all__ = ["Fleet", "Flight", "Options", "Separation", "build_fleet", "build_missions", "options_from_plan",
            "schedule", "validate"]

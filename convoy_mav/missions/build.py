@@ -97,6 +97,13 @@ def launch_interval_s(plan) -> float:
     return float(v or 0.0)
 
 
+def crew_layer_step_m(plan, opts) -> float:
+    """Height between two crew-launched aircraft's hold layers (metres): the scenario's
+    min_vertical_separation_m, at least the layer spacing."""
+    v = _get(plan.scenario, "plan.min_vertical_separation_m", 30.0)
+    return max(float(v or 0.0), float(opts.layer_step_m or 0.0))
+
+
 def launch_time_s(plan, ap) -> float:
     """When aircraft `ap` starts its take-off, seconds after T0: the crew launches in aircraft
     order, one every launch_interval_s."""
@@ -385,6 +392,13 @@ def build_fleet(plan, opts: tl.Options | None = None) -> Fleet:
     clear = launch_clear_m(plan, opts)
     same_departure = opts.departure_m > 0 and opts.launch_heading_deg is not None and opts.takeoff
     offs, lap_f = flown_slots(plan, opts)
+    crew = launch_interval_s(plan) > 0
+    vstep = crew_layer_step_m(plan, opts)
+    # launched one at a time, each aircraft climbs to a hold layer of its own (its index above the
+    # circle's altitude): holds and the legs between them are vertically separated whatever
+    # moment the crew launched each one; else everyone transits at the circle altitude unless
+    # the layer search below lifts one
+    alt0 = {ap.name: ap.altitude_m + (ap.index * vstep if crew else 0.0) for ap in plan.aircraft}
     # the earliest cycle in which every aircraft can reach its join point
     flights = None
     m0 = 0
@@ -393,7 +407,7 @@ def build_fleet(plan, opts: tl.Options | None = None) -> Fleet:
         if t_join <= 0:
             continue
         try:
-            flights = [_flight(plan, ap, opts, t_join, ap.altitude_m) for ap in plan.aircraft]
+            flights = [_flight(plan, ap, opts, t_join, alt0[ap.name]) for ap in plan.aircraft]
         except MissionError as exc:
             if "cannot reach" not in str(exc):
                 raise
@@ -410,9 +424,12 @@ def build_fleet(plan, opts: tl.Options | None = None) -> Fleet:
     for m in range(m0, m0 + 4):
         t_join, t_entry = _join_time(offs, lap_f, m, opts.join_lead_frac)
         if m > m0:
-            flights = [_flight(plan, ap, opts, t_join, ap.altitude_m) for ap in plan.aircraft]
+            flights = [_flight(plan, ap, opts, t_join, alt0[ap.name]) for ap in plan.aircraft]
         warnings: list[str] = []
-        layers = [0] * len(flights)
+        layers = [ap.index if crew else 0 for ap in plan.aircraft]
+        if crew:
+            tries.append((0, 0, m, t_join, t_entry, list(flights), list(layers), warnings))
+            break
         t_end = max(f.t_join_s for f in flights) + 5.0
         for i in range(1, len(flights)):
             for layer in range(0, opts.max_layers + 1):

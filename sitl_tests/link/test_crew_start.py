@@ -1,0 +1,83 @@
+"""`start --crew`: the crew arms and launches each aircraft when it can (here the second 35 s
+later than the plan's interval); start arms nothing, takes T0 from the first take-off and
+releases each hold by position, so both still fly their slots."""
+
+from __future__ import annotations
+
+import io
+import json
+import threading
+import time
+
+import pytest
+
+from convoy_mav.cli import main
+from convoy_mav.control.fleet import start_fleet
+from convoy_mav.link.upload import upload_fleet
+from convoy_mav.sim.fleet import Fleet
+
+SPEEDUP = 10.0
+SCENARIO = """
+name = "crew"
+[convoy]
+lat_deg = -35.3524466
+lon_deg = 149.1751376
+ground_alt_m = 584.0
+[launch]
+lat_deg = -35.363262
+lon_deg = 149.165237
+alt_amsl_m = 584.0
+heading_deg = 30.0
+interval_s = 40.0
+[sensor]
+radius_m = 70.0
+[aircraft]
+count = 2
+autopilot = "ardupilot"
+airspeed_mps = 22.0
+max_bank_deg = 35.0
+altitude_m = 100.0
+min_airspeed_mps = 18.0
+max_airspeed_mps = 24.0
+"""
+
+
+def _crew(fleet, launches_s: dict[int, float], stop: threading.Event) -> None:
+    """The crew: AUTO, then arm, each aircraft at its moment (vehicle seconds from now)."""
+    t0 = time.monotonic()
+    for i, at in sorted(launches_s.items(), key=lambda kv: kv[1]):
+        while time.monotonic() - t0 < at / SPEEDUP:
+            if stop.wait(0.01):
+                return
+        fleet.vehicles[i].call(lambda v: (v.aircraft.set_mode("AUTO"), v.aircraft.arm(True)))
+
+
+@pytest.mark.timeout(240)
+def test_crew_launch_late_and_released_by_position(tmp_path):
+    (tmp_path / "crew.toml").write_text(SCENARIO)
+    assert main(["plan", str(tmp_path / "crew.toml"), "--out", str(tmp_path / "p")]) == 0
+    plan = tmp_path / "p"
+    doc = json.loads((plan / "plan.json").read_text())
+    assert doc["missions"]["timing"] == "release"
+    last_join = max(r["join_s"] for r in doc["schedule"])
+    with Fleet(count=2, autopilot="ardupilot", speedup=SPEEDUP, home=(-35.363262, 149.165237, 584.0),
+               headings_deg=[30.0, 30.0]) as fleet:
+        assert upload_fleet(plan, fleet.endpoints, progress=False, out=io.StringIO()).ok
+        stop = threading.Event()
+        # uav1 when start has begun watching, uav2 75 s after it: 35 s later than the plan's 40 s
+        crew = threading.Thread(target=_crew, args=(fleet, {0: 20.0, 1: 95.0}, stop), daemon=True)
+        crew.start()
+        try:
+            rep = start_fleet(plan, fleet.endpoints, duration_s=last_join + 120.0, start_mode="crew",
+                              out=io.StringIO(), position_rate_hz=5 * SPEEDUP, correct_circle=False)
+        finally:
+            stop.set()
+            crew.join(5)
+    st = {s.name: s for s in rep.statuses}
+    assert all(not s.error for s in st.values()), [s.error for s in st.values()]
+    for s in st.values():
+        assert s.release_t_s is not None, s.name
+        assert abs(s.release_phase_s) <= 0.5, (s.name, s.release_phase_s)
+    # launched 35 s late, uav2 still holds its slot: the spacing of first entries is the plan's
+    (a, b, planned, measured), = rep.entry_spacing()
+    assert abs(measured - planned) <= 1.0, (planned, measured, st["uav2"].release_laps_late)
