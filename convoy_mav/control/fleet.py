@@ -128,9 +128,13 @@ class StartReport:
             if a.entries_s and b.entries_s:
                 planned = self.planned_first_entry_s[b.name] - self.planned_first_entry_s[a.name]
                 # first entries a whole lap apart from the plan's (one joined a lap early or late:
-                # a late launch waits a lap on its hold) are the same slot: compare within a lap
+                # a late launch waits a lap on its hold) are the same slot: compare within a lap,
+                # the lap flown once it was measured (the spacing is re-timed to it)
                 d = b.entries_s[0] - a.entries_s[0]
                 lap = self.lap_s
+                if self.retimed_lap_s:
+                    planned *= self.retimed_lap_s / self.lap_s
+                    lap = self.retimed_lap_s
                 measured = planned + ((d - planned + 0.5 * lap) % lap - 0.5 * lap) if lap > 0 else d
                 out.append((a.name, b.name, planned, measured))
         return out
@@ -403,6 +407,8 @@ class _Session:
         leg_s, th_j = self._join_geometry(name)
         tr = self.tracks[name]
         a = self.by_name[name]
+        # the leg is flown at the pace the circle is: re-timed to the lap flown, it scales alike
+        leg_s *= tr.lap_s / (a.lap_flown_s or self.ft.lap_s or tr.lap_s)
         d = _wrap_angle(a.direction * (th_j - tr.planned_angle(t_pass_s + leg_s)))
         return -d / (2.0 * math.pi) * tr.lap_s
 

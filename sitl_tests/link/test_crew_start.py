@@ -79,5 +79,7 @@ def test_crew_launch_late_and_released_by_position(tmp_path):
         assert s.release_t_s is not None, s.name
         assert abs(s.release_phase_s) <= 0.5, (s.name, s.release_phase_s)
     # launched 35 s late, uav2 still holds its slot: the spacing of first entries is the plan's
+    # (both re-timed to the lap the fleet flies: the fake flies this plan's circle 3 % short)
     (a, b, planned, measured), = rep.entry_spacing()
-    assert abs(measured - planned) <= 1.0, (planned, measured, st["uav2"].release_laps_late)
+    assert abs(measured - planned) <= 0.5, (planned, measured, st["uav2"].release_laps_late, rep.retimed_lap_s)
+    assert st["uav2"].release_laps_late >= 1          # its late launch made it wait whole laps
