@@ -122,19 +122,24 @@ def run_cell(cell, runs=RUNS, speedup: float = 10.0, log=print, compensate: bool
         sc.write_text(random_cell_toml(cell, compensate=compensate) if crew else cell_toml(cell, compensate=compensate))
         plan = make_plan(load_scenario(sc))
         how = {}
+        src: Path = sc
         if crew:    # as `convoy-mav dryrun` flies it: release timing for a one-at-a-time launch, landed
-            how = dict(timing="release" if plan.launch_interval_s > 0 else "mission", late_s=dict(cell.late),
-                       land=True)
+            timing = "release" if plan.launch_interval_s > 0 else "mission"
+            how = dict(timing=timing, late_s=dict(cell.late), land=True)
+            # the missions built once per cell (tens of seconds to minutes for a one-at-a-time
+            # launch) and flown as they are by every run, SITL and fake alike: one plan compared.
+            # The cell's [autopilot] keys are the SITL's, so the dry run would not plan again.
+            src = _plan_dir_for(cell, plan, timing, Path(tmp), keep_dir, log)
         for run in runs:
             where, start = run.split()
             t = time.monotonic()
             try:
                 if where == "real":
                     with fleet_for(plan, speedup=speedup) as fleet:
-                        rep = run_dryrun(sc, Path(tmp) / run.replace(" ", "-"),
+                        rep = run_dryrun(src, Path(tmp) / run.replace(" ", "-"),
                                          DryRunOptions(connect=tuple(fleet.endpoints), start=start, **how), log=quiet)
                 else:       # like with like: the fake flies the SITL's artifact and parameters
-                    rep = run_dryrun(sc, Path(tmp) / run.replace(" ", "-"),
+                    rep = run_dryrun(src, Path(tmp) / run.replace(" ", "-"),
                                      DryRunOptions(start=start, speedup=fake_speedup,
                                                    sim_params={**SITL_LIKE_PARAMS, **(sim_params or {})}, **how),
                                      log=quiet)
@@ -148,6 +153,83 @@ def run_cell(cell, runs=RUNS, speedup: float = 10.0, log=print, compensate: bool
                 shutil.copytree(done, Path(keep_dir) / cell.name / key.replace(" ", "-").replace(",", ""),
                                 dirs_exist_ok=True)
             log(f"{cell.name:28s} {key:25s} {_cell_text(out[key])}  ({time.monotonic() - t:.0f} s)")
+    return out
+
+
+def _plan_dir_for(cell, plan, timing: str, tmp: Path, keep_dir: Path | None, log) -> Path:
+    """The cell's plan directory: one kept from an earlier run of the same cell (keep_dir/<cell>/plan,
+    or a run's plan/ under keep_dir/<cell>), else written now (and kept there)."""
+    from convoy_mav.export import write_plan_dir
+
+    if keep_dir is not None:
+        here = Path(keep_dir) / cell.name
+        for cand in [here / "plan", *sorted(here.glob("*/plan"))]:
+            if (cand / "plan.json").is_file():
+                log(f"{cell.name:28s} missions from {cand}")
+                return cand
+    t = time.monotonic()
+    out = tmp / "plan"
+    write_plan_dir(plan, out, timing=timing)
+    log(f"{cell.name:28s} missions built ({timing} timing) in {time.monotonic() - t:.0f} s")
+    if keep_dir is not None:
+        shutil.copytree(out, Path(keep_dir) / cell.name / "plan", dirs_exist_ok=True)
+    return out
+
+
+def release_timeline(run_dir: str | Path) -> list[dict]:
+    """Per aircraft of one kept dry run (report.json, plan/plan.json, telemetry.tlog), on its own
+    clock since its T0: when it was armed (its launch), reached its hold, and was released (the
+    release item became current) against the plan's release_s, and joined (the circle item).
+    From MISSION_CURRENT and HEARTBEAT in the tlog, timed by the vehicle's time_boot_ms."""
+    from pymavlink import mavutil
+
+    run_dir = Path(run_dir)
+    rep = json.loads((run_dir / "report.json").read_text())
+    plan = json.loads((run_dir / "plan" / "plan.json").read_text())
+    t0 = (rep.get("time_base") or {}).get("t0_vehicle_s") or {}
+    by_sysid = {int(a["sysid"]): a for a in plan.get("aircraft", [])}
+    sched = {r["name"]: r for r in plan.get("schedule", [])}
+    crew = {r["name"]: r for r in (plan.get("crew") or {}).get("launch") or []}
+    rows = {}
+    for sid, a in by_sysid.items():
+        items = {r["role"]: int(r["seq"]) for r in (a.get("timeline") or {}).get("items") or []}
+        rows[sid] = {"aircraft": a["name"], "planned_launch_s": (crew.get(a["name"]) or {}).get("launch_s"),
+                     "armed_s": None, "hold_s": None, "planned_release_s": (sched.get(a["name"]) or {}).get("release_s"),
+                     "released_s": None, "planned_join_s": (sched.get(a["name"]) or {}).get("join_s"), "joined_s": None,
+                     "_seq": (items.get("staging"), items.get("join"), items.get("circle"))}
+    m = mavutil.mavlink_connection(str(run_dir / "telemetry.tlog"), notimestamps=False)
+    boot: dict[int, float] = {}
+    try:
+        while (msg := m.recv_match(type=["GLOBAL_POSITION_INT", "HEARTBEAT", "MISSION_CURRENT"])) is not None:
+            sid = msg.get_srcSystem()
+            r = rows.get(sid)
+            if r is None:
+                continue
+            if msg.get_type() == "GLOBAL_POSITION_INT":
+                boot[sid] = msg.time_boot_ms / 1000.0
+                continue
+            if sid not in boot or t0.get(r["aircraft"]) is None:
+                continue
+            t = round(boot[sid] - float(t0[r["aircraft"]]), 1)
+            if msg.get_type() == "HEARTBEAT":
+                if r["armed_s"] is None and msg.base_mode & 128 and msg.type == 1:
+                    r["armed_s"] = t
+                continue
+            hold, join, circle = r["_seq"]
+            if hold is not None and msg.seq == hold and r["hold_s"] is None:
+                r["hold_s"] = t
+            if join is not None and msg.seq == join and r["released_s"] is None:
+                r["released_s"] = t
+            if circle is not None and msg.seq == circle and r["joined_s"] is None:
+                r["joined_s"] = t
+    finally:
+        m.close()
+    out = []
+    for r in rows.values():
+        r.pop("_seq")
+        if r["released_s"] is not None and r["planned_release_s"] is not None:
+            r["release_late_s"] = round(r["released_s"] - float(r["planned_release_s"]), 1)
+        out.append(r)
     return out
 
 
@@ -286,6 +368,9 @@ def main(argv: list[str] | None = None) -> int:
                     "off: the runs are named '..., comp off'")
     ap.add_argument("--sim-param", action="append", default=[], metavar="NAME=VALUE",
                     help="extra fake-vehicle parameter (e.g. SIM_ARSPD_ERR=0.08); repeatable")
+    ap.add_argument("--releases", nargs="+", metavar="RUN_DIR",
+                    help="print each aircraft's launch, hold, release and join (own clock since T0) against the "
+                    "plan, from kept dry-run directories (--keep-dir DIR/<cell>/<run>), instead of flying")
     ap.add_argument("--table-from", nargs="+", metavar="FILE",
                     help="print the table of saved --json figures instead of flying (later files add or "
                     "replace runs, e.g. the fake columns of a later run)")
@@ -300,6 +385,22 @@ def main(argv: list[str] | None = None) -> int:
         except ValueError:
             print(f"--sim-param {kv!r}: expected NAME=NUMBER", file=sys.stderr)
             return 2
+    if args.releases:
+        for d in args.releases:
+            try:
+                rows = release_timeline(d)
+            except (OSError, ValueError, KeyError) as exc:
+                print(f"--releases {d}: not a kept dry-run directory ({type(exc).__name__}: {exc})", file=sys.stderr)
+                return 2
+            print(f"{d}: times s on each aircraft's own clock since T0 (planned / flown)")
+            for r in rows:
+                f = (lambda v: "-" if v is None else f"{float(v):.1f}")
+                late = "-" if r.get("release_late_s") is None else f"{r['release_late_s']:+.1f}"
+                print(f"  {r['aircraft']}: launch {f(r['planned_launch_s'])} / {f(r['armed_s'])}, hold reached "
+                      f"{f(r['hold_s'])}, release {f(r['planned_release_s'])} / {f(r['released_s'])}"
+                      f" ({late} s), "
+                      f"join {f(r['planned_join_s'])} / {f(r['joined_s'])}")
+        return 0
     if args.table_from:
         results: dict[str, dict] = {}
         heads, seeds = [], set()

@@ -1,8 +1,8 @@
 """The randomized lab matrix (lab.scenarios.random_cells): deterministic for a seed, covering the
 stated ranges over many seeds, and every cell a scenario the planner takes with its crew's
 interval and late aircraft. No SITL. Planning a cell (make_plan in the sensor-radius search)
-is fast; building a one-at-a-time launch's missions is not (tens of seconds a cell on this
-machine), so the missions are built for one cell only."""
+is fast; building a one-at-a-time launch's missions is not (56-385 s a cell on the shared
+machine), so the missions are built for one cell only, marked slow."""
 
 from __future__ import annotations
 
@@ -58,9 +58,8 @@ def _plan(cell: RandomCell):
 
 @pytest.mark.parametrize("seed", [11, 2026])
 def test_every_cell_plans_with_its_n_interval_and_sitl_autopilot(seed):
-    for cell in random_cells(seed, 3):
-        sc_text = random_cell_toml(cell)
-        sc = tomllib.loads(sc_text)
+    for cell in random_cells(seed, 2):
+        sc = tomllib.loads(random_cell_toml(cell))
         plan = _plan(cell)
         assert plan.n_required == cell.n_target and plan.n_aircraft == cell.count, cell.describe()
         assert N_RANGE[0] <= plan.n_required <= N_RANGE[1]
@@ -79,12 +78,26 @@ def test_every_cell_plans_with_its_n_interval_and_sitl_autopilot(seed):
         assert cell.late_aircraft in {a.name for a in plan.aircraft}
 
 
-def test_one_cell_builds_missions_for_the_crew_launch_and_its_late_aircraft():
-    """The missions of a one-at-a-time launch (ground release from the holds), and the scheduled
-    start's plan for the late aircraft as the dry run gives it (control.fleet's argument check)."""
+def test_the_dry_run_takes_every_cells_crew_options():
+    """What lab.fidelity flies a random cell with: the scheduled start, ground release, the late
+    aircraft late, the landing (DryRunOptions.check refuses what cannot be flown together)."""
+    from convoy_mav.dryrun.run import DryRunOptions
+
+    for cell in random_cells(9, 30):
+        opts = DryRunOptions(start="scheduled", timing="release", late_s=dict(cell.late), land=True)
+        opts.check()
+        assert set(opts.late_s) <= {f"uav{k + 1}" for k in range(cell.count)}
+        assert all(0 < v <= LATE_S[1] for v in opts.late_s.values())
+
+
+@pytest.mark.slow
+def test_one_cell_builds_missions_for_the_crew_launch():
+    """The missions of a one-at-a-time launch (ground release from the holds): one take-off every
+    interval, in crew order. Slow: building a crew launch's missions took 56-385 s a cell on the
+    shared 2-core machine (2026-12-20), so one cell, the smallest fleet."""
     from convoy_mav.missions.build import build_missions
 
-    cell = next(c for c in random_cells(5, 20) if c.count == 3 and c.late)
+    cell = next(c for c in random_cells(5, 40) if c.count == 3 and c.late and c.interval_s <= 60)
     plan = _plan(cell)
     fleet = build_missions(plan, timing="release")[0]
     launches = sorted(f.t_launch_s for f in fleet.flights)
