@@ -4,8 +4,9 @@ launch point), and are reported landed and disarmed.
 
 What is told to whom, when (the pure part, `LandTarget` / `landing_targets` / `leave_due`):
 - in plan order (or the `only` subset in that order), one aircraft every `interval_s` vehicle
-  seconds; each is sent home when it passes its leave point on its circle (the point nearest its
-  way home, within LEAVE_WINDOW_RAD before it), so it leaves outward from its own slot instead of
+  seconds (counted from the previous one's acknowledged command); each is sent home when it passes
+  its leave point on its circle (the bearing of its way home's first waypoint, just outside the
+  circle; within LEAVE_WINDOW_RAD before it), so it leaves outward from its own slot instead of
   cutting across the shared circle; after 1.5 laps without passing it (no fix, a stale stream) it
   is sent anyway;
 - ArduPlane: MAV_CMD_DO_LAND_START (189). ArduPlane's GCS_MAVLINK_Plane::handle_command_int_packet
@@ -53,7 +54,7 @@ DO_LAND_START = 189
 NAV_LAND = 21
 LOITERS = (17, 18, 19, 31)
 DEFAULT_INTERVAL_S = 60.0
-LEAVE_WINDOW_RAD = math.radians(30.0)
+LEAVE_WINDOW_RAD = math.radians(15.0)
 GROUND_ALT_M = 2.0                 # below this (relative to home) an aircraft counts as on the ground
 TOUCHDOWN_ALT_M = 0.5              # the first position this low after being sent home is the touchdown
 ROLLOUT_S = 15.0                   # vehicle s after the last disarmed: where each stands after its roll-out
@@ -140,7 +141,7 @@ def landing_targets(pm: PlanMissions, mapping: dict[str, int]) -> list[LandTarge
         direction = -1 if circle.param3 > 0 else 1          # p3 + clockwise
         llat, llon = _latlon(items[lands[-1]])
         out.append(LandTarget(am.name, mapping[am.name], am.autopilot, seq, clat, clon, r, direction,
-                              math.atan2(n, e), llat, llon, float(first.z), length + math.hypot(e, n),
+                              math.atan2(n, e), llat, llon, max(float(items[k].z) for k in route), length + math.hypot(e, n),
                               float(pac.get("airspeed_mps") or 20.0)))
     return out
 

@@ -15,7 +15,7 @@ Facts used (checked in ArduPilot source, see ../shared/reference/mavlink-facts.m
 - Frames accepted: 0, 2 (DO items; on a NAV item ArduPlane would read it as absolute), 3, 5, 6,
   10/11 (terrain builds). convoy-mav writes 6 for positions and 2 for DO items.
 - The way home (missions/landing.py), after the protection loiter (NAV_LOITER_UNLIM, never left
-  by itself): DO_LAND_START, then waypoints at the aircraft's own layer, the final approach fix
+  by itself): DO_LAND_START, a leave point just outside the circle, waypoints at the aircraft's own layer, the final approach fix
   and NAV_LAND at the launch point. The ground lands it with the command MAV_CMD_DO_LAND_START:
   ArduPlane GCS_MAVLINK_Plane::handle_command_int_packet calls AP_Mission::
   jump_to_landing_sequence (the DO_LAND_START item nearest the aircraft made current, "Landing
@@ -30,7 +30,7 @@ import math
 
 from convoy_mav.errors import MissionError
 from convoy_mav.missions import commands as C
-from convoy_mav.missions.landing import LAND_APPROACH_ALT_M, landing_route
+from convoy_mav.missions.landing import LAND_APPROACH_ALT_M, LEAVE_ACCEPT_M, landing_route
 from convoy_mav.missions.items import (FRAME_GLOBAL, FRAME_GLOBAL_RELATIVE_ALT_INT, FRAME_MISSION,
                                        MissionItem, deg_to_e7)
 
@@ -135,8 +135,10 @@ def build(plan, ap, f, opts, *, timing: str = "mission") -> tuple[list[MissionIt
                           x=x, y=y, z=C.q(f.circle_alt_m))
     # the way home, never reached by itself: `convoy-mav land` jumps here (MAV_CMD_DO_LAND_START)
     route = landing_route(plan, f)
+    x, y = C.enu_to_e7(plan, *route.leave)
+    add(command=DO_LAND_START, frame=rel, x=x, y=y, z=C.q(f.circle_alt_m))
+    add(command=C.NAV_WAYPOINT, frame=rel, param2=LEAVE_ACCEPT_M, x=x, y=y, z=C.q(f.circle_alt_m))
     x, y = C.enu_to_e7(plan, *route.transit)
-    add(command=DO_LAND_START, frame=rel, x=x, y=y, z=C.q(route.layer_m))
     add(command=C.NAV_WAYPOINT, frame=rel, x=x, y=y, z=C.q(route.layer_m))
     x, y = C.enu_to_e7(plan, *route.entry)
     add(command=C.NAV_WAYPOINT, frame=rel, x=x, y=y, z=C.q(route.layer_m))

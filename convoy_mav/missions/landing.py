@@ -9,8 +9,12 @@ Geometry (ENU metres about the plan's origin, altitudes relative to home):
   own, so the same slope is used for both;
 - each aircraft has its own home layer: circle altitude + (index + 1) x the plan's vertical
   separation ([plan] min_vertical_separation_m, 30 m if absent): distinct for every aircraft;
-- "transit": where it goes first, just outside its circle on the side of its entry point, at its
-  layer; "entry": on the extended runway centreline where the glide slope passes its layer
+- "leave": just outside its circle (LEAVE_OUT_M) on the side of its entry point, at the circle's
+  altitude, with an acceptance radius of LEAVE_ACCEPT_M: reached at once from the circle, so the
+  next leg starts there whatever line the autopilot took the previous one from (ArduPlane
+  set_next_WP: prev_WP_loc = the loiter's centre; the fake: the last waypoint) and runs radially
+  outward, never back across the shared circle;
+- "transit": further out on the same bearing (TRANSIT_OUT_MIN_M or a radius), at its layer; "entry": on the extended runway centreline where the glide slope passes its layer
   (layer / tan(glide) behind the touchdown), at its layer; "approach": the final approach fix,
   LAND_APPROACH_ALT_M on the same glide slope; "touchdown": the launch point.
 So no two routes share an altitude until each is on the one glide path, where the aircraft
@@ -26,11 +30,14 @@ LAND_GLIDE_DEG = 4.0            # a degree inside PX4's FW_LND_ANG default (5 de
 LAND_APPROACH_ALT_M = 30.0      # final approach fix, metres above home
 VERTICAL_STEP_DEFAULT_M = 30.0  # [plan] min_vertical_separation_m default (scenario.py)
 TRANSIT_OUT_MIN_M = 150.0       # the transit point lies at least this far outside the circle
+LEAVE_OUT_M = 20.0              # the leave point: this far outside the circle
+LEAVE_ACCEPT_M = 80.0           # its acceptance radius (ArduPlane p2, whole metres; PX4 p2)
 
 
 @dataclass(frozen=True)
 class LandingRoute:
     layer_m: float                          # this aircraft's home layer, m above home
+    leave: tuple[float, float]
     transit: tuple[float, float]
     entry: tuple[float, float]
     approach: tuple[float, float]
@@ -63,4 +70,6 @@ def landing_route(plan, f) -> LandingRoute:
     d = math.hypot(de, dn)
     out = f.circle_radius_m + max(TRANSIT_OUT_MIN_M, f.circle_radius_m)
     transit = entry if d <= out else (ce + de / d * out, cn + dn / d * out)
-    return LandingRoute(layer, transit, entry, approach, (le, ln))
+    k = (f.circle_radius_m + LEAVE_OUT_M) / d if d > 0 else 0.0
+    leave = (ce + de * k, cn + dn * k)
+    return LandingRoute(layer, leave, transit, entry, approach, (le, ln))

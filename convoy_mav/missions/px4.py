@@ -31,7 +31,7 @@ import math
 
 from convoy_mav.errors import MissionError
 from convoy_mav.missions import commands as C
-from convoy_mav.missions.landing import LAND_APPROACH_ALT_M, LAND_GLIDE_DEG, landing_route
+from convoy_mav.missions.landing import LAND_APPROACH_ALT_M, LAND_GLIDE_DEG, LEAVE_ACCEPT_M, landing_route
 from convoy_mav.missions.items import FRAME_GLOBAL_RELATIVE_ALT_INT, FRAME_MISSION, MissionItem
 
 NAME = "px4"
@@ -123,6 +123,8 @@ def build(plan, ap, f, opts, *, timing: str = "mission") -> tuple[list[MissionIt
     # unlimited): `convoy-mav land` makes the first item after the loiter current
     # (MISSION_SET_CURRENT), the way home at the aircraft's own layer (missions/landing.py)
     route = landing_route(plan, f)
+    x, y = C.enu_to_e7(plan, *route.leave)
+    add(command=C.NAV_WAYPOINT, frame=rel, param2=LEAVE_ACCEPT_M, param4=NAN, x=x, y=y, z=C.q(f.circle_alt_m))
     x, y = C.enu_to_e7(plan, *route.transit)
     add(command=C.NAV_WAYPOINT, frame=rel, param4=NAN, x=x, y=y, z=C.q(route.layer_m))
     x, y = C.enu_to_e7(plan, *route.entry)

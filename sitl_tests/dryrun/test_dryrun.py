@@ -27,6 +27,7 @@ def default_run(tmp_path_factory):
     return rc, out
 
 
+@pytest.mark.timeout(420)    # the module's fixture flies the whole sequence, landing included
 def test_default_scenario_holds_the_plan(default_run):
     rc, out = default_run
     rep = json.loads((out / "report.json").read_text())
@@ -45,6 +46,7 @@ def test_default_scenario_holds_the_plan(default_run):
         assert (out / name).stat().st_size > 0, name
 
 
+@pytest.mark.timeout(420)    # the module's fixture flies the whole sequence, landing included
 def test_telemetry_log_reads_back_with_pymavlink(default_run):
     _, out = default_run
     planned = {a["sysid"] for a in json.loads((out / "plan" / "plan.json").read_text())["aircraft"]}
@@ -56,6 +58,7 @@ def test_telemetry_log_reads_back_with_pymavlink(default_run):
     assert sysids == planned and n > 200 * len(planned)
 
 
+@pytest.mark.timeout(420)    # the module's fixture flies the whole sequence, landing included
 def test_default_dry_run_ends_with_every_aircraft_landed(default_run):
     """The whole sequence: after the watch window `convoy-mav land`'s code lands every aircraft,
     one at a time at the crew's interval, at its launch point, disarmed (the tlog says so too)."""

@@ -96,7 +96,6 @@ def test_land_brings_all_six_home_one_at_a_time_apart(tmp_path):
 
     # from the telemetry: on the ground and disarmed at the end, where, when it left its circle
     lat0, lon0 = plan["launch_lat_deg"], plan["launch_lon_deg"]
-    t_grid = None
     tracks, tracks_v = {}, {}
     for a in acs:
         sid = a["sysid"]
@@ -121,7 +120,6 @@ def test_land_brings_all_six_home_one_at_a_time_apart(tmp_path):
         r = float(a["radius_m"])
         on = np.nonzero(d < r + 30.0)[0]
         left[a["name"]] = t[on[-1]]
-        t_grid = t if t_grid is None else t_grid
     print("touchdown from launch m:", {k: round(v, 1) for k, v in touchdown.items()})
     assert max(touchdown.values()) <= TOUCHDOWN_M, touchdown
     order = [a["name"] for a in acs]

@@ -40,8 +40,8 @@ def test_capacity():
     with pytest.raises(MissionError) as e:
         build_missions(plan, fleet=replace(fleet, options=replace(fleet.options, max_items=5)))
     # home, take-off, speed, departure, staging arrival, staging, join, circle, and the way home:
-    # DO_LAND_START, transit, entry, final approach, NAV_LAND
-    assert _one_line(e).startswith("uav1: 13 mission items exceed the capacity max_items=5")
+    # DO_LAND_START, leave, transit, entry, final approach, NAV_LAND
+    assert _one_line(e).startswith("uav1: 14 mission items exceed the capacity max_items=5")
 
 
 def test_altitude_limits():
