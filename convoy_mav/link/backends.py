@@ -48,6 +48,12 @@ class PymavlinkVehicle:
     def where(self) -> str:
         return self.link.endpoint.url
 
+    def heading_deg(self, timeout_s: float = 3.0) -> float | None:
+        """Compass heading it faces (ATTITUDE yaw, asked for when none has come); None: unknown."""
+        from convoy_mav.link.launch_check import read_heading_deg
+
+        return read_heading_deg(self.link, self.sysid, self.info.compid, timeout_s)
+
     def home(self, timeout_s: float = 3.0) -> tuple[float, float, float] | None:
         msg = self.link.latest(self.sysid, "HOME_POSITION")
         if msg is None:
@@ -179,6 +185,13 @@ class MavsdkVehicle:
         self.mission = MissionRaw(system)
         self.telemetry = Telemetry(system)
         self.where = owner.where
+
+    def heading_deg(self, timeout_s: float = 3.0) -> float | None:
+        """Compass heading it faces (MAVSDK telemetry heading); None: unknown."""
+        try:
+            return float(self.telemetry.heading().heading_deg) % 360.0
+        except Exception:       # no telemetry yet, or an API without it: not judged
+            return None
 
     def home(self, timeout_s: float = 3.0) -> tuple[float, float, float] | None:
         deadline = time.monotonic() + timeout_s

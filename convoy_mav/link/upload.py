@@ -390,6 +390,13 @@ def _precheck(pm: PlanMissions, mapping: dict[str, int], vehicles: dict, home_ma
                             f"MAV_CMD_GET_HOME_POSITION); cannot check its home against the plan's launch "
                             f"point (--home-timeout waits longer, --max-home-distance 0 skips it)")
             continue
+        if pm.plan.get("crew"):
+            # the crew brief: where it stands and the heading it faces (link.launch_check)
+            from convoy_mav.link.launch_check import stand_problems
+
+            hdg = v.heading_deg() if hasattr(v, "heading_deg") else None
+            problems += stand_problems(pm.plan, ac.name, v.sysid, home=(home[0], home[1]), heading_deg=hdg)
+            continue
         d = distance_m(home[0], home[1], launch[0], launch[1])
         if d > home_max_distance_m:
             problems.append(f"{ac.name} (sysid {v.sysid}): home {home[0]:.6f},{home[1]:.6f} is "

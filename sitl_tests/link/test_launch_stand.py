@@ -82,7 +82,8 @@ def test_start_refuses_a_vehicle_facing_another_heading(plan_dir, capsys):
     # uav2 lined up 90 deg off the runway heading: refused, one line naming it; nothing is started
     with Fleet(count=2, autopilot="ardupilot", speedup=10.0, home=(-35.363262, 149.165237, 584.0),
                headings_deg=[30.0, 120.0]) as fleet:
-        assert upload_fleet(plan_dir, fleet.endpoints, progress=False).ok
+        # written without the stand check (upload makes the same one: the last test), then start
+        assert upload_fleet(plan_dir, fleet.endpoints, progress=False, home_max_distance_m=0).ok
         with pytest.raises(PrecheckError) as exc:
             start_fleet(plan_dir, fleet.endpoints, duration_s=5.0)
         assert [r for r in exc.value.reasons if "uav2 (sysid 2): faces 120 deg" in r]
@@ -143,3 +144,16 @@ def test_plan_connect_refuses_vehicles_lined_up_on_two_headings(tmp_path, capsys
     assert re.search(r"uav1 \(sysid 1\): faces 0 deg, the others 45 deg", err)
     assert re.search(r"uav2 \(sysid 2\): faces 90 deg, the others 45 deg", err)
     assert not (tmp_path / "p").exists()
+
+
+@pytest.mark.timeout(120)
+def test_upload_refuses_a_vehicle_facing_another_heading_and_writes_nothing(plan_dir, capsys):
+    with Fleet(count=2, autopilot="ardupilot", speedup=10.0, home=(-35.363262, 149.165237, 584.0),
+               headings_deg=[30.0, 300.0]) as fleet:
+        before = [list(v.mission) for v in fleet.vehicles]
+        argv = ["upload", str(plan_dir), *sum((["--connect", e] for e in fleet.endpoints), [])]
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert "uav2 (sysid 2): faces 300 deg, the plan launches it on 30 deg (90 deg off" in err
+        assert "uav1 (sysid 1)" not in err
+        assert [list(v.mission) for v in fleet.vehicles] == before       # nothing written to either
