@@ -59,8 +59,9 @@ def _item_times(ap, f, where: dict) -> list[dict]:
     """When each item is the current one (seconds after T0; end None = for ever)."""
     t_to = f.t_takeoff_done_s
     rows = []
-    spans = {"home": (None, None), "takeoff": (0.0, t_to),
-             "speed": (0.0, 0.0) if ap.autopilot == "ardupilot" else (t_to, t_to),
+    t_l = f.t_launch_s
+    spans = {"home": (None, None), "takeoff": (t_l, t_to),
+             "speed": (t_l, t_l) if ap.autopilot == "ardupilot" else (t_to, t_to),
              "departure": (t_to, f.t_departure_s),
              "staging_arrive": (f.t_departure_s if f.departure is not None else t_to, f.t_arrive_s),
              "staging": (f.t_arrive_s, f.t_exit_s),
@@ -72,6 +73,55 @@ def _item_times(ap, f, where: dict) -> list[dict]:
         rows.append({"seq": seq, "role": key, "start_s": None if s is None else round(s, 3),
                      "end_s": None if e is None else round(e, 3)})
     return rows
+
+
+# How far a vehicle may stand from its planned launch point, and face off the runway heading,
+# before upload and start refuse it: a take-off 25 m further along the runway is about 1 s
+# earlier at 22 m/s (a 2 % cell's handoff slack is 0.15-0.26 s, the default's 2.7 s), and
+# ArduPlane climbs out on the heading it faces (NAV_TAKEOFF's position is ignored).
+LAUNCH_POSITION_TOLERANCE_M = 25.0
+LAUNCH_HEADING_TOLERANCE_DEG = 10.0
+
+
+def crew_brief(plan, fleet: Fleet) -> dict:
+    """What the launch crew must do for the plan to hold (plan.json `crew`): where each aircraft
+    stands, the one heading all face, the order and the cadence; and the tolerances within which
+    upload and start accept a vehicle."""
+    from convoy_mav.missions.build import launch_interval_s
+
+    heading = fleet.flights[0].takeoff_heading_deg if fleet.flights else 0.0
+    order = sorted(zip(plan.aircraft, fleet.flights), key=lambda af: af[1].t_launch_s)
+    return {
+        "heading_deg": round(float(heading), 2),
+        "heading_from": getattr(plan, "launch_heading_from", "launch.heading_deg"),
+        "interval_s": launch_interval_s(plan),
+        "order": [ap.name for ap, _f in order],
+        "launch": [{"name": ap.name, "sysid": ap.sysid, "launch_s": round(f.t_launch_s, 3),
+                    "lat_deg": plan.launch_lat_deg, "lon_deg": plan.launch_lon_deg,
+                    "alt_amsl_m": plan.launch_alt_amsl_m} for ap, f in order],
+        "position_tolerance_m": LAUNCH_POSITION_TOLERANCE_M,
+        "heading_tolerance_deg": LAUNCH_HEADING_TOLERANCE_DEG,
+    }
+
+
+def crew_lines(crew: dict) -> list[str]:
+    """The crew's brief in words (printed by `plan --out` and the dry run)."""
+    first = crew["launch"][0] if crew.get("launch") else None
+    where = (f"from {first['lat_deg']:.7f}, {first['lon_deg']:.7f} ({first['alt_amsl_m']:.0f} m AMSL)"
+             if first else "")
+    head = f"on heading {crew['heading_deg']:.0f} deg ({crew['heading_from']})"
+    order = ", ".join(crew["order"])
+    if crew["interval_s"] > 0 and len(crew["order"]) > 1:
+        last = crew["launch"][-1]
+        when = (f"one every {crew['interval_s']:g} s in the order {order} "
+                f"({last['name']} at +{last['launch_s']:.0f} s)")
+    elif len(crew["order"]) > 1:
+        when = f"all at T0 ({order}): a lab start; a crew launches one at a time ([launch] interval_s)"
+    else:
+        when = f"{order} at T0"
+    return [f"crew       launch {where} {head}, {when}",
+            f"           each within {crew['position_tolerance_m']:g} m of its launch point and "
+            f"{crew['heading_tolerance_deg']:g} deg of the heading (upload and start refuse it otherwise)"]
 
 
 def plan_document(plan, fleet: Fleet, missions: dict[str, list[MissionItem]], seqs: dict[str, dict],
@@ -96,7 +146,12 @@ def plan_document(plan, fleet: Fleet, missions: dict[str, list[MissionItem]], se
     doc["predicted_min_separation"] = None if sep is None else {
         "min_m": round(sep.min_m, 2), "pair": list(sep.pair), "t_s": round(sep.t_s, 1),
         "horizontal_m": round(sep.horizontal_m, 2), "vertical_m": round(sep.vertical_m, 2)}
+    # every pair in 3-D through every phase (missions.separation); the key above is the builder's
+    # older check (same altitude rule, before the circles), kept for its readers
+    from convoy_mav.missions.separation import plan_separation
+    doc["separation"] = plan_separation(plan, fleet).as_dict()
     doc["schedule"] = sched
+    doc["crew"] = crew_brief(plan, fleet)
     for ac, ap, f in zip(doc["aircraft"], plan.aircraft, fleet.flights):
         sc_lat, sc_lon = _ll(plan, *f.staging_center)
         sk_lat, sk_lon = _ll(plan, *f.staging_command_center)
@@ -106,6 +161,7 @@ def plan_document(plan, fleet: Fleet, missions: dict[str, list[MissionItem]], se
         ac["files"] = files[ap.name]
         ac["items"] = len(missions[ap.name])
         ac["takeoff_heading_deg"] = round(f.takeoff_heading_deg, 2)
+        ac["launch_s"] = round(f.t_launch_s, 3)
         ac["transit_alt_m"] = f.transit_alt_m
         ac["transit_layer"] = fleet.transit_layers[ap.index] if ap.index < len(fleet.transit_layers) else 0
         ac["commanded_radius_m"] = f.circle_cmd_radius_m

@@ -143,6 +143,12 @@ class Plan:
     # launch ground: "launch.alt_amsl_m", "default" (0 m, no launch altitude either) or
     # "vehicles' home" (the dry run planned again with the vehicles' home altitude)
     convoy_ground_from: str = "convoy.ground_alt_m"
+    # the crew's launch: one runway heading for every aircraft (compass deg) and where it came
+    # from ("launch.heading_deg", or the plan's pick when the scenario gives none: into the wind,
+    # toward the convoy), and the cadence (aircraft k takes off k * interval after the first)
+    launch_heading_deg: float | None = None
+    launch_heading_from: str = "launch.heading_deg"
+    launch_interval_s: float = 0.0
 
     @property
     def convoy_ground_note(self) -> str:
@@ -310,6 +316,7 @@ def make_plan(sc: Scenario) -> Plan:
     else:
         gamma = math.pi / 2
 
+    heading, heading_from = runway_heading(sc, lau_e, lau_n)
     n_req, fs = _sized(sc, r, R, gamma, we, wn)
     k = ac.count
     pc: ProtectionCircles = protection_circles(
@@ -440,7 +447,27 @@ def make_plan(sc: Scenario) -> Plan:
         loiter_eas2tas=model0.eas2tas, loiter_tas_mps=model0.tas_mps,
         navl1_lim_bank_deg=au.navl1_lim_bank_deg, navl1_period_s=au.navl1_period_s, sitl_pitot=au.sitl_pitot,
         sitl_earth=au.sitl_earth, roll_limit_deg=au.roll_limit_deg, roll_time_constant_s=au.roll_time_constant_s,
-        loiter_note=note, convoy_ground_from=sc.convoy.ground_from)
+        loiter_note=note, convoy_ground_from=sc.convoy.ground_from,
+        launch_heading_deg=heading, launch_heading_from=heading_from,
+        launch_interval_s=float(sc.launch.interval_s))
+
+
+# below this the wind does not choose the runway (m/s)
+RUNWAY_WIND_MIN_MPS = 2.0
+
+
+def runway_heading(sc: Scenario, launch_e_m: float, launch_n_m: float) -> tuple[float, str]:
+    """The one heading every aircraft is launched on (compass degrees) and why: the scenario's
+    [launch] heading_deg; else into the wind (from 2 m/s); else toward the convoy (whole degrees).
+    ArduPlane climbs out on the heading it faces, so the crew must be told it (`plan` says it)."""
+    if sc.launch.heading_deg is not None:
+        return float(sc.launch.heading_deg) % 360.0, "launch.heading_deg"
+    if sc.wind.speed_mps >= RUNWAY_WIND_MIN_MPS:
+        return float(round(sc.wind.from_deg)) % 360.0, "into the wind (no [launch] heading_deg)"
+    if math.hypot(launch_e_m, launch_n_m) > 1.0:
+        return float(round(_bearing_deg(math.atan2(-launch_n_m, -launch_e_m)))) % 360.0, \
+            "toward the convoy (no [launch] heading_deg)"
+    return 0.0, "north (no [launch] heading_deg; launched at the convoy)"
 
 
 def _wind_report(sc: Scenario, r: float, R: float, gamma: float, we: float, wn: float, n_req: int) -> WindReport:

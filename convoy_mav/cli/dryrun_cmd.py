@@ -59,8 +59,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--reorder", type=float, default=0.0, help="packet reordering probability (0..1)")
     p.add_argument("--backend", choices=("pymavlink", "mavsdk"), default="pymavlink",
                    help="upload backend (default pymavlink)")
-    p.add_argument("--timing", choices=("mission", "release"), default="mission",
-                   help="timing offsets in the missions (default) or by ground release from staging holds")
+    p.add_argument("--timing", choices=("mission", "release"), default=None,
+                   help="timing offsets in the missions, or ground release from staging holds (default: "
+                   "release when the scenario launches one at a time, [launch] interval_s; else mission)")
     p.add_argument("--no-keep-phase", action="store_true", help="do not correct phase drift with airspeed")
     p.add_argument("--late", type=_late, action="append", default=[], metavar="NAME=SECONDS",
                    help="start this aircraft late (rehearse a late start); repeatable")
@@ -83,6 +84,15 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="print the report as JSON instead of the summary")
 
 
+def _default_timing(scenario: Path, start: str) -> str:
+    """As `plan`: ground release for a crew launching one at a time, else the missions' own."""
+    if start == "common" or scenario.is_dir() or not scenario.is_file():
+        return "mission"
+    from convoy_mav.scenario import load_scenario
+
+    return "release" if load_scenario(scenario).launch.interval_s > 0 else "mission"
+
+
 def run(args: argparse.Namespace) -> int:
     from convoy_mav.dryrun.report import report_markdown
     from convoy_mav.dryrun.run import DryRunOptions, run_dryrun
@@ -91,6 +101,8 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path("out") / scenario.stem
     if out.exists() and not out.is_dir():
         raise PlanError(f"--out {out}: exists and is not a directory")
+    if args.timing is None:
+        args.timing = _default_timing(scenario, args.start)
     opts = DryRunOptions(speedup=args.speedup, laps=args.laps, settle_laps=args.settle_laps, loss=args.loss, duplicate=args.duplicate,
                          reorder=args.reorder, backend=args.backend, keep_phase=not args.no_keep_phase,
                          timing=args.timing, seed=args.seed, late_s=dict(args.late),
