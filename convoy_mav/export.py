@@ -256,11 +256,15 @@ def render_png(plan, fleet: Fleet) -> bytes:
     return buf.getvalue()
 
 
-def write_plan_dir(plan, out_dir: Path, *, timing: str = "mission", opts=None,
+def write_plan_dir(plan, out_dir: Path, *, timing: str | None = None, opts=None,
                    fleet: Fleet | None = None) -> list[Path]:
     """Build every aircraft's mission and write the plan directory atomically; returns the paths.
     timing: "mission" (form a, staging holds end by themselves) or "release" (form b, staging
-    loiters wait for the ground; plan.json's schedule says when to release each aircraft)."""
+    loiters wait for the ground; plan.json's schedule says when to release each aircraft); None:
+    missions.build.default_timing (release when the crew launches one at a time)."""
+    from convoy_mav.missions.build import default_timing
+
+    timing = timing or default_timing(plan)
     fleet, missions, seqs = build_missions(plan, timing=timing, opts=opts, fleet=fleet)   # refusals raise here
     out_dir = Path(out_dir)
     files = {ap.name: {"waypoints": f"{ap.name}.waypoints", "qgc_plan": f"{ap.name}.plan"} for ap in plan.aircraft}

@@ -40,12 +40,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="also write the plan's files (missions, plan.json, maps) into DIR")
 
 
-def default_timing(plan) -> str:
-    """"release" when the crew launches one at a time ([launch] interval_s > 0): each aircraft
-    waits on its hold and the ground releases it; else "mission" (all started together)."""
-    return "release" if getattr(plan, "launch_interval_s", 0.0) > 0 else "mission"
-
-
 def _fmt_s(v: float) -> str:
     return "unlimited (one circle covers)" if math.isinf(v) else f"{v:.2f} s"
 
@@ -154,6 +148,8 @@ def run(args: argparse.Namespace) -> int:
     if args.connect:
         plan = _plan_from_vehicles(scenario, plan, args)
     if args.timing is None:
+        from convoy_mav.missions.build import default_timing
+
         args.timing = default_timing(plan)
     # write first: a reader that stops early (`| head`) must not cost the files
     warnings = list(plan.warnings)

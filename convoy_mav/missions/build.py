@@ -104,6 +104,12 @@ def crew_layer_step_m(plan, opts) -> float:
     return max(float(v or 0.0), float(opts.layer_step_m or 0.0))
 
 
+def default_timing(plan) -> str:
+    """"release" when the crew launches one at a time ([launch] interval_s > 0): each aircraft
+    waits on its hold and the ground releases it by position; else "mission" (all together)."""
+    return "release" if launch_interval_s(plan) > 0 else "mission"
+
+
 def launch_time_s(plan, ap) -> float:
     """When aircraft `ap` starts its take-off, seconds after T0: the crew launches in aircraft
     order, one every launch_interval_s."""
