@@ -260,7 +260,14 @@ def _fly_on(tmp: Path, plan_dir: Path, plan_doc: dict, endpoints: list[str], win
     if options.connect:
         flown["ready"] = ready
     flown["vehicle_params"] = {n: f.as_dict() for n, f in facts.items()}
-    differ = sorted({m for f in facts.values() for m in mismatches(plan_doc, f)})
+    from convoy_mav.link.errors import PrecheckError
+    from convoy_mav.link.vehicle_params import arming_problems
+
+    blocked = [f"{n} (sysid {f.sysid}): {m}" for n, f in facts.items() for m in arming_problems(plan_doc, f)]
+    if blocked:        # no new plan mends these: the vehicles would refuse to arm
+        raise PrecheckError("the vehicles would refuse to arm the plan's missions; nothing was sent", reasons=blocked)
+    differ = sorted({m for f in facts.values() for m in mismatches(plan_doc, f)
+                     if m not in arming_problems(plan_doc, f)})
     # where the vehicles stand and the heading they face, against the plan's crew brief
     stood = [p for n, st in stands.items()
              for p in stand_problems(plan_doc, n, st.sysid, home=(st.lat_deg, st.lon_deg), heading_deg=st.heading_deg)]

@@ -34,12 +34,13 @@ class LoiterFacts:
     roll_limit_deg: float | None = None
     roll_tau_s: float | None = None
     sitl_earth: bool = False        # ArduPilot SITL: its world is ArduPilot's flat sphere (geo)
+    rtl_autoland: float | None = None   # ArduPlane RTL_AUTOLAND (0: a DO_LAND_START mission is refused at arming)
 
     def as_dict(self) -> dict:
         return {"sysid": self.sysid, "autopilot": self.autopilot, "NAVL1_LIM_BANK": self.navl1_lim_bank_deg,
                 "NAVL1_PERIOD": self.navl1_period_s, "ROLL_LIMIT_DEG": self.roll_limit_deg,
                 "RLL2SRV_TCONST": self.roll_tau_s, "home_alt_amsl_m": self.home_alt_amsl_m,
-                "sitl_pitot": self.sitl_pitot, "sitl_earth": self.sitl_earth}
+                "sitl_pitot": self.sitl_pitot, "sitl_earth": self.sitl_earth, "RTL_AUTOLAND": self.rtl_autoland}
 
 
 # Reading parameters (read_params). ArduPilot answers PARAM_REQUEST_READ of a name it does not
@@ -229,7 +230,8 @@ def loiter_facts(name: str, link, sysid: int, compid: int, autopilot: str, *,
     return facts_from(name, sysid, autopilot, p, home_alt)
 
 
-OPTIONAL_PARAMS = ("SIM_SPEEDUP", "SIM_PITOT_SITL", "SIM_EARTH_SITL", "ROLL_LIMIT_DEG", "RLL2SRV_TCONST")
+OPTIONAL_PARAMS = ("SIM_SPEEDUP", "SIM_PITOT_SITL", "SIM_EARTH_SITL", "ROLL_LIMIT_DEG", "RLL2SRV_TCONST",
+                   "RTL_AUTOLAND")
 
 
 def facts_from(name: str, sysid: int, autopilot: str, p: dict, home_alt: float | None) -> LoiterFacts:
@@ -242,11 +244,26 @@ def facts_from(name: str, sysid: int, autopilot: str, p: dict, home_alt: float |
     earth = bool(p["SIM_EARTH_SITL"]) if p.get("SIM_EARTH_SITL") is not None else own_sitl
     return LoiterFacts(name, sysid, autopilot, p["NAVL1_LIM_BANK"], p["NAVL1_PERIOD"], home_alt, sitl,
                        roll_limit_deg=p.get("ROLL_LIMIT_DEG"), roll_tau_s=p.get("RLL2SRV_TCONST"),
-                       sitl_earth=earth)
+                       sitl_earth=earth, rtl_autoland=p.get("RTL_AUTOLAND"))
 
 
 OFFER = ("plan again with the vehicle's values in the scenario ([autopilot] / launch.alt_amsl_m), or "
          "set the parameter on the vehicle (e.g. MAVProxy `param set NAME VALUE`); --no-param-check uploads anyway")
+
+
+def arming_problems(plan_doc: dict, facts: LoiterFacts) -> list[str]:
+    """What would make this vehicle refuse to arm with the plan's mission, which no new plan
+    mends: ArduPlane refuses a mission holding a DO_LAND_START while RTL_AUTOLAND is 0 (its
+    default): "PreArm: DO_LAND_START set and RTL_AUTOLAND disabled" (AP_Arming_Plane::mission_checks)."""
+    if facts.autopilot != "ardupilot" or facts.rtl_autoland is None or facts.rtl_autoland != 0:
+        return []
+    lands = any(it.get("role") in ("land_start", "land_approach", "land")
+                for ac in plan_doc.get("aircraft") or [] for it in (ac.get("timeline") or {}).get("items") or [])
+    if not lands:
+        return []
+    return ["RTL_AUTOLAND is 0 on the vehicle: ArduPlane refuses to arm a mission holding the landing "
+            "sequence's DO_LAND_START (\"PreArm: DO_LAND_START set and RTL_AUTOLAND disabled\"); set "
+            "RTL_AUTOLAND 2 (e.g. MAVProxy `param set RTL_AUTOLAND 2`)"]
 
 
 def mismatches(plan_doc: dict, facts: LoiterFacts, *, alt_tol_m: float = 10.0) -> list[str]:
@@ -254,6 +271,7 @@ def mismatches(plan_doc: dict, facts: LoiterFacts, *, alt_tol_m: float = 10.0) -
     out = []
     if facts.autopilot != "ardupilot":
         return out
+    out += arming_problems(plan_doc, facts)
     for key, pname, val, unit in (("navl1_lim_bank_deg", "NAVL1_LIM_BANK", facts.navl1_lim_bank_deg, "deg"),
                                   ("navl1_period_s", "NAVL1_PERIOD", facts.navl1_period_s, "s"),
                                   ("roll_limit_deg", "ROLL_LIMIT_DEG", facts.roll_limit_deg, "deg"),

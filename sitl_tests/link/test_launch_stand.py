@@ -157,3 +157,16 @@ def test_upload_refuses_a_vehicle_facing_another_heading_and_writes_nothing(plan
         assert "uav2 (sysid 2): faces 300 deg, the plan launches it on 30 deg (90 deg off" in err
         assert "uav1 (sysid 1)" not in err
         assert [list(v.mission) for v in fleet.vehicles] == before       # nothing written to either
+
+
+@pytest.mark.timeout(120)
+def test_upload_refuses_arduplanes_that_would_refuse_to_arm_the_landing(plan_dir, capsys):
+    # ArduPlane's RTL_AUTOLAND 0 (its default) refuses to arm a mission holding a DO_LAND_START
+    with Fleet(count=2, autopilot="ardupilot", speedup=10.0, home=(-35.363262, 149.165237, 584.0),
+               headings_deg=[30.0, 30.0], params={"RTL_AUTOLAND": 0.0}) as fleet:
+        argv = ["upload", str(plan_dir), *sum((["--connect", e] for e in fleet.endpoints), [])]
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        for n in (1, 2):
+            assert f"uav{n} (sysid {n}): RTL_AUTOLAND is 0 on the vehicle" in err
+        assert all(not v.mission or len(v.mission) <= 1 for v in fleet.vehicles)
