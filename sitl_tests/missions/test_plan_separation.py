@@ -137,7 +137,7 @@ def test_default_plan_is_separated_in_every_phase(default_fleet):
     # the builder's own 1 s check finds the same closest approach, a little coarser
     old = fleet.separation
     assert set(sep.closest.pair) == set(old.pair)
-    assert old.min_m - 2.0 <= sep.closest.horizontal_m <= old.min_m + 1e-6
+    assert old.min_m - 2.0 <= sep.closest.distance_m <= old.min_m + 1e-6     # its figure is 3-D
     # on the shared circle six aircraft are a sixth of a lap apart: the chord 2 R sin(pi / 6) = R
     R = fleet.flights[0].circle_radius_m
     assert sep.by_phase["circle"].horizontal_m == pytest.approx(R, abs=0.5)
