@@ -97,7 +97,8 @@ def test_one_cell_builds_missions_for_the_crew_launch():
     shared 2-core machine (2026-12-20), so one cell, the smallest fleet."""
     from convoy_mav.missions.build import build_missions
 
-    cell = next(c for c in random_cells(5, 40) if c.count == 3 and c.late and c.interval_s <= 60)
+    cell = random_cells(2026, 12)[11]        # 3 aircraft, every 59 s, uav1 114 s late (flown on SITL)
+    assert cell.count == 3 and cell.late
     plan = _plan(cell)
     fleet = build_missions(plan, timing="release")[0]
     launches = sorted(f.t_launch_s for f in fleet.flights)
