@@ -36,10 +36,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    "brief says, in any order and at any moment); start arms nothing, takes T0 from the first "
                    "take-off, takes an aircraft already flying its mission as it is, and releases each hold by "
                    "position")
-    p.add_argument("--release", choices=("position", "clock"), default="position",
+    p.add_argument("--release", choices=("position", "clock"), default=None,
                    help="release timing: let each aircraft leave its hold as it passes its exit point on "
                    "the lap that makes its slot, its hold airspeed phasing it onto that beat (default), or "
-                   "at its release time wherever it is on the hold (clock)")
+                   "at its release time wherever it is on the hold (clock; the default for a plan without a crew brief)")
     p.add_argument("--no-correct", action="store_true",
                    help="measure each flown circle but never rewrite a loiter item in flight (default: "
                         "correct a circle off the plan by more than 3 m in radius or 5 m in centre)")

@@ -397,7 +397,14 @@ class _Session:
         self._hold_speed: dict[str, tuple[float, float]] = {}
         self._beat_offset: float | None = None
         self.beat_lap_s: float | None = None     # the circle's lap as measured (retime), once known
-        self._holds = {n: HoldRelease(h) for n, h in holds_from_plan(self.pm.plan, limits).items()}
+        # how far off its beat a pass may be and still go: a quarter of the entry spacing (0.5-2 s;
+        # the default's 5.5 s spacing: 1.4 s, 30 m along the circle) -- phase keeping on the circle
+        # takes out the rest. Holding out for less cost ArduPlane SITL laps: its TECS answers an
+        # airspeed step in 8-10 s, and only 4 of 22 lab aircraft were released within 8 s of plan
+        spacing = float((self.pm.plan.get("missions") or {}).get("entry_spacing_s") or 0.0)
+        tol = max(0.5, min(2.0, 0.25 * spacing)) if spacing > 0 else 0.5
+        self._holds = {n: HoldRelease(h, release_tolerance_s=tol, max_extra_laps=2)
+                       for n, h in holds_from_plan(self.pm.plan, limits).items()}
         return self._holds
 
     def slot_phase_s(self, name: str, t_pass_s: float) -> float:
@@ -705,7 +712,7 @@ def start_fleet(plan_dir: str | Path, connections: list[str], *, sysid_map: dict
                 discover_timeout_s: float = 5.0, timeouts: Timeouts = Timeouts(),
                 on_message: Callable | None = None, start_mode: str = "scheduled",
                 correct_circle: bool | None = None, tolerance: Tolerance = Tolerance(),
-                max_corrections: int = 4, release_by: str = "position") -> StartReport:
+                max_corrections: int = 4, release_by: str | None = None) -> StartReport:
     """Start each aircraft at its scheduled offset, measure and correct its circle, and monitor
     (and with keep_phase, keep) its phase; return what was measured.
 
@@ -736,6 +743,10 @@ def start_fleet(plan_dir: str | Path, connections: list[str], *, sysid_map: dict
     pm = load_plan_missions(plan_dir)
     delays_s = delays_s or {}
     correct = _check_args(pm, start_mode, keep_phase, phase_reference, delays_s, correct_circle)
+    if release_by is None:
+        # a plan with a crew brief is released by position; one written before it, on the clock
+        # it was timed for (a recorded SITL flight, flown again as it was)
+        release_by = "position" if pm.plan.get("crew") else "clock"
     if release_by not in ("position", "clock"):
         raise LinkError(f"release_by {release_by!r}; expected 'position' or 'clock'")
     if deadband_s is None:

@@ -111,7 +111,9 @@ def _arm(client: MissionClient, arm_timeout_s: float) -> None:
         except CommandError as exc:
             if exc.result not in (1, 4) or time.monotonic() >= deadline:   # TEMPORARILY_REJECTED, FAILED
                 raise
-            time.sleep(1.0)
+            # a second of VEHICLE time (the client's timeouts are scaled to a sped-up vehicle's
+            # clock): a wall second was 25 s of a 25x fleet's, arming fake aircraft up to 23 s late
+            time.sleep(max(0.02, min(1.0, client.t.command_timeout_s)))
 
 
 def prepare_one(client: MissionClient, info: VehicleInfo, a: Aircraft) -> None:
