@@ -26,15 +26,15 @@ PRESENT_ON_THE_FAKE = ("NAVL1_LIM_BANK", "NAVL1_PERIOD", "SIM_PITOT_SITL", "SIM_
 
 @pytest.mark.timeout(60)
 def test_a_missing_optional_parameter_is_decided_from_the_round_trip_not_a_timeout():
-    # the fake is not ArduPilot's SITL: it has no SIM_SPEEDUP
+    # the fake is not ArduPilot's SITL: it has no SIM_SPEEDUP, and no RTL_AUTOLAND unless a test sets it
     with Fleet(count=1, params={"NAVL1_PERIOD": 17.0}) as fleet, GroundStation(fleet.endpoints) as gs:
         link, info = gs.require([1], timeout_s=5.0)[1]
         stats = ParamReadStats()
         got = read_params(link, 1, info.compid, ARDUPILOT_PARAMS, optional=OPTIONAL_PARAMS, timeout_s=60.0,
                           stats=stats)
-        assert got["SIM_SPEEDUP"] is None and got["NAVL1_PERIOD"] == 17.0
+        assert got["SIM_SPEEDUP"] is None and got["RTL_AUTOLAND"] is None and got["NAVL1_PERIOD"] == 17.0
         assert all(got[n] is not None for n in PRESENT_ON_THE_FAKE)
-        assert stats.absent == ("SIM_SPEEDUP",)
+        assert stats.absent == ("SIM_SPEEDUP", "RTL_AUTOLAND")
         # asked in ROUNDS_MIN rounds in which the vehicle answered the others, each closed a few
         # of the link's round trips after it was sent: a small part of the 60 s timeout
         assert stats.rounds == ROUNDS_MIN

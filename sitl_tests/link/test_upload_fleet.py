@@ -133,7 +133,12 @@ def test_dialect_mismatch_refused_before_anything_is_sent(tmp_path, capsys):
         assert rc == 2
         assert "uav1 (sysid 1): HEARTBEAT autopilot is px4 (12), the mission is written for ardupilot (3)" in err
         assert "uav2 (sysid 2)" in err and "nothing was sent" in err
-        assert len(err.strip().splitlines()) == 1
+        # a headline, then one line per reason (one per vehicle), nothing else
+        lines = err.strip().splitlines()
+        assert len(lines) == 3, lines
+        assert "nothing was sent (2 reasons)" in lines[0]
+        assert lines[1].strip().startswith("uav1 (sysid 1): HEARTBEAT autopilot is px4 (12)")
+        assert lines[2].strip().startswith("uav2 (sysid 2): HEARTBEAT autopilot is px4 (12)")
         for v in fleet.vehicles:
             assert same_mission(old, held(v), "px4") is None
     assert not (plan / "backups").exists()
