@@ -15,9 +15,10 @@ MISSIONS = Path(__file__).resolve().parents[2] / "missions"
 pytestmark = pytest.mark.timeout(240)
 
 
-def test_common_start_flies_the_missions_own_timing_and_steers_nothing(tmp_path, capsys):
+def test_common_start_flies_the_missions_own_timing_and_steers_nothing(tmp_path, capsys, default_common):
+    # default.toml launches one every 30 s and refuses --start common: the same scenario launched at T0
     out = tmp_path / "common"
-    rc = main(["dryrun", str(MISSIONS / "default.toml"), "--out", str(out), "--start", "common", "--laps", "2", "--no-land"])
+    rc = main(["dryrun", str(default_common), "--out", str(out), "--start", "common", "--laps", "2", "--no-land"])
     rep = json.loads((out / "report.json").read_text())
     assert rc == 0 and rep["passed"], rep["failures"]
     assert rep["flown"]["start"] == "common" and rep["flown"]["keep_phase"] is False
