@@ -19,6 +19,7 @@ from convoy_mav.errors import FormatError
 from convoy_mav.fileio import atomic_replace_dir, atomic_write_bytes, atomic_write_text
 from convoy_mav.formats import geojson, kml, qgc_plan, waypoints
 from convoy_mav.formats.geojson import Feature
+from convoy_mav.formats.plan_dir import read_plan_dir  # noqa: F401  (the reader beside the writer)
 from convoy_mav.geo import earth_of, enu2geodetic
 from convoy_mav.missions.build import Fleet, build_missions, schedule
 from convoy_mav.missions.items import MissionItem
@@ -291,28 +292,4 @@ def write_plan_dir(plan, out_dir: Path, *, timing: str | None = None, opts=None,
     return [out_dir / n for n in [*texts, "plan.png"]]
 
 
-def read_plan_dir(plan_dir: Path) -> tuple[dict, dict[str, list[MissionItem]]]:
-    """(plan.json as a dict, {aircraft name: items from its .waypoints}) of a written plan dir."""
-    plan_dir = Path(plan_dir)
-    pj = plan_dir / "plan.json"
-    if not pj.is_file():
-        raise FormatError(f"{pj}: missing; expected a directory written by `convoy-mav plan --out`")
-    try:
-        doc = json.loads(pj.read_text(encoding="utf-8"))
-    except json.JSONDecodeError as exc:
-        raise FormatError(f"{pj}: not valid JSON ({exc.msg} at line {exc.lineno})") from None
-    missions: dict[str, list[MissionItem]] = {}
-    for i, ac in enumerate(doc.get("aircraft", [])):
-        try:
-            name, fn = ac["name"], ac["files"]["waypoints"]
-        except (KeyError, TypeError):
-            raise FormatError(f"{pj}: aircraft[{i}] lacks name or files.waypoints") from None
-        path = plan_dir / fn
-        if not path.is_file():
-            raise FormatError(f"{path}: missing (named in plan.json aircraft[{i}].files.waypoints)")
-        try:
-            missions[name] = waypoints.loads(path.read_text(encoding="utf-8"))
-        except FormatError as exc:
-            raise FormatError(f"{path}: {exc}") from None
-    return doc, missions
 

@@ -24,6 +24,7 @@ from pathlib import Path
 
 from convoy_mav.errors import ConvoyMavError, FormatError, LinkError
 from convoy_mav.fileio import atomic_write_text
+from convoy_mav.formats.plan_dir import read_plan_dir
 from convoy_mav.formats import waypoints
 from convoy_mav.geo import distance_m
 from convoy_mav.link.backends import open_backend
@@ -66,34 +67,6 @@ class PlanMissions:
         return (float(lat), float(lon)) if lat is not None and lon is not None else None
 
 
-def read_plan_dir(plan_dir: Path) -> tuple[dict, dict[str, list[MissionItem]]]:
-    """(plan.json as a dict, {aircraft name: items from its .waypoints}) of a written plan dir:
-    convoy_mav.export.read_plan_dir's reading (same files, same errors) without importing the
-    exporter, whose planner, KML and geodesy imports cost `upload` a third of a second."""
-    import json
-
-    plan_dir = Path(plan_dir)
-    pj = plan_dir / "plan.json"
-    if not pj.is_file():
-        raise FormatError(f"{pj}: missing; expected a directory written by `convoy-mav plan --out`")
-    try:
-        doc = json.loads(pj.read_text(encoding="utf-8"))
-    except json.JSONDecodeError as exc:
-        raise FormatError(f"{pj}: not valid JSON ({exc.msg} at line {exc.lineno})") from None
-    missions: dict[str, list[MissionItem]] = {}
-    for i, ac in enumerate(doc.get("aircraft", [])):
-        try:
-            name, fn = ac["name"], ac["files"]["waypoints"]
-        except (KeyError, TypeError):
-            raise FormatError(f"{pj}: aircraft[{i}] lacks name or files.waypoints") from None
-        path = plan_dir / fn
-        if not path.is_file():
-            raise FormatError(f"{path}: missing (named in plan.json aircraft[{i}].files.waypoints)")
-        try:
-            missions[name] = waypoints.loads(path.read_text(encoding="utf-8"))
-        except FormatError as exc:
-            raise FormatError(f"{path}: {exc}") from None
-    return doc, missions
 
 
 def load_plan_missions(plan_dir: str | Path) -> PlanMissions:
