@@ -112,6 +112,7 @@ class StartReport:
     correct_circle: bool = False
     tolerance: Tolerance = Tolerance()
     retimed_lap_s: float | None = None     # lap the spacing was last re-timed to (measured)
+    release_by: str = "position"           # holds released "position" (on the re-timed beat) | "clock"
     # after a re-timing: per aircraft (a planned convoy-disk entry, s after T0; the lap, s) of
     # the timeline as re-timed, for judging the entries flown after it
     retimed_entries: dict[str, tuple[float, float]] = field(default_factory=dict)
@@ -132,7 +133,9 @@ class StartReport:
                 # the lap flown once it was measured (the spacing is re-timed to it)
                 d = b.entries_s[0] - a.entries_s[0]
                 lap = self.lap_s
-                if self.retimed_lap_s:
+                # (released on the clock, as a plan without a crew brief is, the entries keep the
+                # plan's own times: nothing was re-timed to the beat, so neither is the spacing)
+                if self.retimed_lap_s and self.release_by == "position":
                     planned *= self.retimed_lap_s / self.lap_s
                     lap = self.retimed_lap_s
                 measured = planned + ((d - planned + 0.5 * lap) % lap - 0.5 * lap) if lap > 0 else d
@@ -773,7 +776,7 @@ def start_fleet(plan_dir: str | Path, connections: list[str], *, sysid_map: dict
         ses = _Session(gs, pm, found, ft, opts)
         report = StartReport(ses.statuses, ft.lap_s, {a.name: a.first_entry_s for a in ft.aircraft},
                              start_mode=start_mode, keep_phase=keep_phase, correct_circle=correct,
-                             tolerance=tolerance)
+                             tolerance=tolerance, release_by=release_by)
         ses.wait_clocks(position_rate_hz, timeouts, discover_timeout_s)
         ses.start(start_mode, arm_timeout_s)
         with _ctrl_c_sets(stop or threading.Event(), report) as ev:
