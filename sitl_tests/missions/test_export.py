@@ -22,13 +22,20 @@ EXACT = (".waypoints", ".plan", ".geojson", ".kml")
 
 
 def test_plan_dir_files_and_plan_json(exported):
+    from convoy_mav.missions.build import default_timing
+
+    # write_plan_dir writes the plan's own timing: ground release for a crew launch (the default
+    # launches one every 30 s), the missions' own timing for a common start (px4)
+    timings = {name: default_timing(plan_for(name)) for name in exported}
+    assert timings == {"default": "release", "px4": "mission"}
     for name, d in exported.items():
-        plan, fleet, missions, seqs = built(name)
+        plan, fleet, missions, seqs = built(name, timings[name])
         names = sorted(p.name for p in d.iterdir())
         want = sorted([f"{a.name}{ext}" for a in plan.aircraft for ext in (".plan", ".waypoints")]
                       + ["plan.json", "plan.geojson", "plan.kml", "plan.png"])
         assert names == want
         doc, read = read_plan_dir(d)
+        assert doc["missions"]["timing"] == timings[name]
         assert doc["n_aircraft"] == plan.n_aircraft and doc["turn_radius_m"] == plan.turn_radius_m
         assert doc["scenario"]["aircraft"]["count"] == plan.scenario.aircraft.count        # scenario as read
         assert doc["predicted_min_separation"]["min_m"] == pytest.approx(fleet.separation.min_m, abs=0.01)

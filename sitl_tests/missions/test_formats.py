@@ -13,7 +13,7 @@ from convoy_mav.errors import FormatError
 from convoy_mav.formats import geojson, kml, qgc_plan, waypoints
 from convoy_mav.missions.items import MissionItem
 
-from mission_fixtures import built, mavsdk_ground
+from mission_fixtures import built, mavsdk_ground, plan_for
 
 SCEN = ["default", "px4", "windy"]
 
@@ -124,8 +124,11 @@ def test_qgc_plan_bad_input_named():
 @pytest.mark.parametrize("name", ["default", "px4"])
 def test_mavsdk_imports_every_plan_item_for_item(name, exported):
     """MAVSDK 4.x's own QGC importer (needs a System: a heartbeat-only vehicle on loopback whose
-    heartbeat says ArduPilot or PX4, since the importer prepends the planned home for ArduPilot)."""
-    plan, _f, missions, _ = built(name)
+    heartbeat says ArduPilot or PX4, since the importer prepends the planned home for ArduPilot).
+    The exported files hold the plan's own timing (write_plan_dir: ground release for a crew launch)."""
+    from convoy_mav.missions.build import default_timing
+
+    plan, _f, missions, _ = built(name, default_timing(plan_for(name)))
     ap_id = {"ardupilot": 3, "px4": 12}[plan.aircraft[0].autopilot]
     with mavsdk_ground(ap_id) as mr:
         for ap in plan.aircraft:
