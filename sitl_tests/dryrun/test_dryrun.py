@@ -80,10 +80,12 @@ def test_default_dry_run_ends_with_every_aircraft_landed(default_run):
     assert armed and not any(armed.values()), armed
 
 
-def test_late_aircraft_without_phase_keeping_is_caught(tmp_path):
-    """The dry run must fail a plan that does not hold: uav3 starts 12 s late, nothing corrects it."""
+def test_late_aircraft_without_phase_keeping_is_caught(tmp_path, default_common):
+    """The dry run must fail a plan that does not hold: uav3 starts 12 s late, nothing corrects it.
+    (The default launched all at T0, its missions' own timing: a crew launch's hold would wait for
+    the late aircraft's slot.)"""
     out = tmp_path / "late"
-    rc = main(["dryrun", str(MISSIONS / "default.toml"), "--out", str(out), "--speedup", "25", "--laps", "2",
+    rc = main(["dryrun", str(default_common), "--out", str(out), "--speedup", "25", "--laps", "2",
                "--late", "uav3=12", "--no-keep-phase", "--no-land"])
     rep = json.loads((out / "report.json").read_text())
     assert rc == 1 and not rep["passed"]
