@@ -312,13 +312,15 @@ def test_out_writes_the_plan_directory(tmp_path, capsys):
     assert all((out / f"{a.name}.waypoints").is_file() for a in plan.aircraft)
 
 
-def test_plan_out_survives_a_reader_that_stops_early(tmp_path):
-    """`convoy-mav plan ... --out DIR | head -2`: no traceback, and DIR is written anyway."""
+def test_plan_out_survives_a_reader_that_stops_early(tmp_path, default_common):
+    """`convoy-mav plan ... --out DIR | head -2`: no traceback, and DIR is written anyway.
+    (The default launched all at T0: its crew launch's build takes minutes on a loaded machine,
+    and is not what this test is about.)"""
     import subprocess
     import sys
 
     out = tmp_path / "p"
-    proc = subprocess.Popen([sys.executable, "-m", "convoy_mav", "plan", str(MISSIONS / "default.toml"),
+    proc = subprocess.Popen([sys.executable, "-m", "convoy_mav", "plan", str(default_common),
                              "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     proc.stdout.close()       # the reader goes away before the plan is printed, as `head` may
     err = proc.stderr.read().decode()
