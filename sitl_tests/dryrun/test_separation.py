@@ -98,9 +98,11 @@ def test_airborne_holds_through_a_low_fast_landing_and_not_a_roll():
     assert ds.airborne(alt, gs).tolist() == [False, False, False, True, True, True, True, False]
 
 
-def test_fake_fleet_dry_run_reports_separation_per_phase(tmp_path):
+def test_fake_fleet_dry_run_reports_separation_per_phase(tmp_path, default_common):
+    # the default launched all at T0: its holds left on the plan's clock, so the fake flies the
+    # plan's timeline (a crew launch's holds are released by position, passes off that timeline)
     out = tmp_path / "default"
-    rc = main(["dryrun", str(MISSIONS / "default.toml"), "--out", str(out), "--speedup", "25", "--laps", "1",
+    rc = main(["dryrun", str(default_common), "--out", str(out), "--speedup", "25", "--laps", "1",
                "--settle-laps", "0", "--no-land"])
     rep = json.loads((out / "report.json").read_text())
     plan = json.loads((out / "plan" / "plan.json").read_text())
@@ -183,13 +185,15 @@ def _flown_run(out: Path, since_s: float):
     return plan, flown
 
 
-def test_a_late_aircraft_is_reslotted_not_steered_through_its_neighbours(tmp_path):
+def test_a_late_aircraft_is_reslotted_not_steered_through_its_neighbours(tmp_path, default_common):
     """uav3 starts 12 s late (2.1 entry spacings): its join lands it just behind uav5. Kept to
     its own slot, phase keeping dragged it through uav5 and then uav4 (0.4 m apart on the circle,
     coverage 91.8 %, uav3 6.3 s off its slot); re-slotted (control.phase.reslot) it takes uav5's
     slot, uav5 and uav4 move up one each, and nobody passes anybody."""
+    # the default launched all at T0 (its missions' own timing): a crew launch's hold would
+    # release the late aircraft onto its slot's beat instead
     out = tmp_path / "late"
-    rc = main(["dryrun", str(MISSIONS / "default.toml"), "--out", str(out), "--speedup", "25", "--laps", "2",
+    rc = main(["dryrun", str(default_common), "--out", str(out), "--speedup", "25", "--laps", "2",
                "--late", "uav3=12", "--no-land"])
     rep = json.loads((out / "report.json").read_text())
     assert rep["coverage"]["covered_fraction"] >= 0.995, rep["failures"]
