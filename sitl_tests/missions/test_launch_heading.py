@@ -48,8 +48,32 @@ def test_settled_loiter_radius_reproduces_the_real_logs():
         assert tl.settled_loiter_radius_m(cmd * 1.0097, 23.5, o) == pytest.approx(flown, abs=0.5)
 
 
-def _built_on_heading(name: str, heading_deg: float | None):
-    plan = plan_for(name)
+_COMMON_PLANS: dict = {}
+
+
+def _common_plan(scenario):
+    """The plan of a scenario file (a common start: conftest.default_common), cached by its text."""
+    from convoy_mav.plan import make_plan
+    from convoy_mav.scenario import load_scenario
+
+    key = scenario.read_text()
+    if key not in _COMMON_PLANS:
+        _COMMON_PLANS[key] = make_plan(load_scenario(scenario))
+    return _COMMON_PLANS[key]
+
+
+def _built_on_heading(name: str, heading_deg: float | None, default_common=None):
+    """Missions of a bundled scenario built with Options.launch_heading_deg=heading_deg (None: each
+    aircraft lined up on its own arrival line), flown by fly_mission from T0. missions/default.toml
+    launches one aircraft every 30 s, so "default" takes default_common (every aircraft at T0):
+    these tests time the missions' own timing (px4.toml is a common start itself)."""
+    if name == "default":
+        assert default_common is not None, "pass the default_common fixture for the default scenario"
+        plan = _common_plan(default_common)
+        assert B.launch_interval_s(plan) == 0.0
+    else:
+        plan = plan_for(name)
+        assert B.launch_interval_s(plan) == 0.0, f"{name}.toml is no longer a common start"
     opts = replace(B.options_from_plan(plan), launch_heading_deg=heading_deg)
     fleet, missions, seqs = B.build_missions(plan, fleet=B.build_fleet(plan, opts))
     return plan, fleet, missions, seqs
@@ -66,8 +90,8 @@ def _first_entry_error_s(plan, ap, f, items, seqs, launch_heading_deg: float) ->
 
 
 @pytest.mark.parametrize("name", ["default", "px4"])
-def test_fleet_launched_on_one_heading_flies_the_timeline(name):
-    plan, fleet, missions, seqs = _built_on_heading(name, 0.0)
+def test_fleet_launched_on_one_heading_flies_the_timeline(name, default_common):
+    plan, fleet, missions, seqs = _built_on_heading(name, 0.0, default_common)
     assert not [w for w in fleet.warnings if "below its transit altitude" in w], fleet.warnings
     for ap, f in zip(plan.aircraft, fleet.flights):
         assert f.takeoff_heading_deg == 0.0
@@ -85,10 +109,35 @@ def test_fleet_launched_on_one_heading_flies_the_timeline(name):
     assert np.all(np.abs(errs) <= 8.0), errs
 
 
-def test_lined_up_plan_launched_otherwise_is_late():
-    # the same fleet planned lined up (no launch heading) but launched north: uav6 (planned 85 deg)
-    # loses its climb-out and a 90 deg turn, which the lined-up timeline does not know about
-    plan, fleet, missions, seqs = _built_on_heading("default", None)
+def test_a_plan_without_a_heading_launches_every_aircraft_on_the_one_it_states(default_common):
+    # today's rule: a scenario without [launch] heading_deg gets ONE runway heading from the plan
+    # (into the wind from 2 m/s; default.toml has no wind: toward the convoy), stated in the plan;
+    # every aircraft takes off on it and the timeline flies that climb-out
+    src = default_common.with_name("default-no-heading.toml")
+    src.write_text("\n".join(ln for ln in default_common.read_text().splitlines()
+                             if not ln.strip().startswith("heading_deg")) + "\n")
+    plan = _common_plan(src)
+    assert plan.scenario.launch.heading_deg is None and plan.scenario.wind.speed_mps < 2.0
+    assert plan.launch_heading_from.startswith("toward the convoy"), plan.launch_heading_from
+    e, n, _ = geodetic2enu(plan.convoy_lat_deg, plan.convoy_lon_deg, 0.0, plan.launch_lat_deg, plan.launch_lon_deg, 0.0)
+    assert plan.launch_heading_deg == pytest.approx(round(math.degrees(math.atan2(e, n))) % 360.0)
+    heading = plan.launch_heading_deg
+    fleet, missions, seqs = B.build_missions(plan)            # the plan's own options: no override
+    assert fleet.options.launch_heading_deg == heading
+    for ap, f in zip(plan.aircraft, fleet.flights):
+        assert f.takeoff_heading_deg == heading, (ap.name, f.takeoff_heading_deg, heading)
+    errs = np.array([_first_entry_error_s(plan, ap, f, missions[ap.name], seqs[ap.name], heading)
+                     for ap, f in zip(plan.aircraft, fleet.flights)])
+    assert np.all(np.abs(errs - errs.mean()) <= 1.0), errs
+    assert np.all(np.abs(errs) <= 8.0), errs
+
+
+def test_lined_up_plan_launched_otherwise_is_late(default_common):
+    # the same fleet planned lined up (Options.launch_heading_deg=None: each aircraft's own heading
+    # onto its arrival line; no plan picks that today, every plan states one runway heading) but
+    # launched north: an aircraft planned ~85 deg off north loses its climb-out and a 90 deg turn,
+    # which the lined-up timeline does not know about
+    plan, fleet, missions, seqs = _built_on_heading("default", None, default_common)
     i = next(k for k, f in enumerate(fleet.flights) if abs(((f.takeoff_heading_deg + 180) % 360) - 180) > 70)
     ap, f = plan.aircraft[i], fleet.flights[i]
     lined = _first_entry_error_s(plan, ap, f, missions[ap.name], seqs[ap.name], f.takeoff_heading_deg)
@@ -96,10 +145,10 @@ def test_lined_up_plan_launched_otherwise_is_late():
     assert north - lined > 5.0, (lined, north)
 
 
-def test_ardupilot_fleet_shares_its_departure_leg():
+def test_ardupilot_fleet_shares_its_departure_leg(default_common):
     # launched on one heading, every ArduPlane flies the same path to a departure waypoint W on
     # it (take-off drift, climb and near-ground wind common to the fleet) and turns there
-    plan, fleet, missions, seqs = _built_on_heading("default", 0.0)
+    plan, fleet, missions, seqs = _built_on_heading("default", 0.0, default_common)
     opts = fleet.options
     d_run = opts.takeoff_ground_run_m + (opts.takeoff_alt_m - 5.0) / opts.takeoff_climb_gradient
     for ap, f in zip(plan.aircraft, fleet.flights):

@@ -133,14 +133,20 @@ def test_dialect_holds():
     assert all(it.command != C.NAV_DELAY for m in missions.values() for it in m)
 
 
-def test_transit_layers_keep_min_separation():
-    """Tracks that would come closer than min_separation_m get distinct transit layers."""
+def test_transit_layers_keep_min_separation(default_common):
+    """Tracks that would come closer than min_separation_m get distinct transit layers. All launched
+    at T0 (default_common): a crew launch (missions/default.toml, every 30 s) gives each aircraft a
+    hold layer of its own instead, and has no shared take-off to give notice of."""
     from dataclasses import replace
 
     from convoy_mav.geo import enu2geodetic
     from convoy_mav.missions import build as B
+    from convoy_mav.plan import make_plan
+    from convoy_mav.scenario import load_scenario
 
-    plan, fleet, _m, _ = built("default")
+    plan = make_plan(load_scenario(default_common))
+    assert B.launch_interval_s(plan) == 0.0
+    fleet = B.build_fleet(plan, B.options_from_plan(plan))
     assert fleet.separation.min_m >= fleet.options.min_separation_m      # as planned: no conflict
     # ask for 100 m, and move the launch round the convoy (1.5 km out) until departures cross
     opts = replace(fleet.options, min_separation_m=100.0, layer_step_m=40.0)
