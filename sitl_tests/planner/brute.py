@@ -27,27 +27,31 @@ def simulate(x0, y0, th0, r, R, first_turn, s1, s2, h):
     x = np.full(P, float(x0))
     y = np.full(P, float(y0))
     th = np.full(P, float(th0))
+    sin_th, cos_th = np.sin(th), np.cos(th)
     dwell = np.full(P, np.nan)
-    alive = np.ones(P, dtype=bool)
+    idx = np.arange(P)        # the paths still inside; those that left are dropped (same result, cheaper)
     r2 = r * r
     dphi = h / R
     f_prev = x * x + y * y - r2
     for k in range(K):
         turn = np.where(k < s1, first_turn, np.where(k < s2, -first_turn, first_turn))
         th_new = th + turn * dphi
+        sin_new, cos_new = np.sin(th_new), np.cos(th_new)
         # exact arc of length h with curvature turn/R
-        x_new = x + turn * R * (np.sin(th_new) - np.sin(th))
-        y_new = y - turn * R * (np.cos(th_new) - np.cos(th))
+        x_new = x + turn * R * (sin_new - sin_th)
+        y_new = y - turn * R * (cos_new - cos_th)
         f_new = x_new * x_new + y_new * y_new - r2
-        out = alive & (f_new > 0)
+        out = f_new > 0
         if out.any():
-            frac = np.where(out, -f_prev / np.where(out, f_new - f_prev, 1.0), 0.0)
-            frac = np.clip(frac, 0.0, 1.0)
-            dwell[out] = (k + frac[out]) * h
-            alive &= ~out
-            if not alive.any():
+            frac = np.clip(-f_prev[out] / (f_new[out] - f_prev[out]), 0.0, 1.0)
+            dwell[idx[out]] = (k + frac) * h
+            keep = ~out
+            if not keep.any():
                 break
-        x, y, th, f_prev = x_new, y_new, th_new, f_new
+            idx, s1, s2 = idx[keep], s1[keep], s2[keep]
+            th_new, sin_new, cos_new = th_new[keep], sin_new[keep], cos_new[keep]
+            x_new, y_new, f_new = x_new[keep], y_new[keep], f_new[keep]
+        x, y, th, sin_th, cos_th, f_prev = x_new, y_new, th_new, sin_new, cos_new, f_new
     return dwell
 
 

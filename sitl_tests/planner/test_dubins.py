@@ -135,6 +135,10 @@ def test_entry_within_tolerance_of_the_circle_is_accepted():
 
 
 # --- property test against an independent brute force ------------------------------------------
+# ~15 s of CPU alone (30 examples, ~50k simulated paths each; 30 s before brute.simulate dropped the
+# paths that had left); under the loaded CI's 4 workers on 2 cores it ran past the default 300 s,
+# and a timeout inside an example is reported by hypothesis as a FlakyFailure: a stated 900 s
+@pytest.mark.timeout(900)
 @settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(R=st.floats(5.0, 500.0), ratio=st.floats(0.15, 0.95), psi=st.floats(-math.pi, math.pi),
        rel=st.floats(-math.pi / 2 + 0.05, math.pi / 2 - 0.05))
