@@ -78,8 +78,11 @@ def flown(request, tmp_path_factory):
     laps = 6.0 if plan["n_aircraft"] == 1 else 4.0        # as recorded (lab.record)
     out = tmp_path_factory.mktemp(name) / "fake"
     # 10x: the fake steps its flight in wall-clock ticks; slower keeps event times sharp
+    # SIM_ORIGIN_S 0: the recorded SITL had its GPS origin (the field elevation its baro and
+    # EAS2TAS read) long before it was armed; the ground's start, now quicker than the fake's
+    # 20 s GPS origin, armed the fake before it, at sea level (138 m circles at 1,500/2,500 m)
     rep = run_dryrun(src, out, DryRunOptions(start="common", laps=laps, speedup=10.0,
-                                                     sim_params=dict(SITL_LIKE_PARAMS)),
+                                                     sim_params=dict(SITL_LIKE_PARAMS, SIM_ORIGIN_S=0.0)),
                      log=lambda *a, **k: None)
     assert all(u["status"] == "verified" for u in rep["upload"]), rep["upload"]
     fake = _flight(out / "telemetry.tlog", plan)
