@@ -45,13 +45,17 @@ def test_start_schedule_reproduces_planned_entry_spacing(tmp_path, autopilot, n)
 
 @pytest.mark.timeout(120)
 def test_keep_phase_pulls_back_an_aircraft_started_15s_late(tmp_path):
-    plan = make_start_plan_dir(tmp_path / "plan", n=3, autopilot="ardupilot")
+    # 200 m circles, entries about 19 s apart: uav2 started 15 s late still flies ahead of uav3,
+    # so catching up passes nobody. (The 150 m circles' 14.3 s put it 0.7 s behind uav3, whose
+    # slot it then takes -- control.phase.reslot steers no aircraft through its neighbour: that
+    # is test_separation's late aircraft.)
+    plan = make_start_plan_dir(tmp_path / "plan", n=3, autopilot="ardupilot", radius_m=200.0)
     with Fleet(count=3, autopilot="ardupilot", speedup=SPEEDUP) as fleet:
         assert upload_fleet(plan, fleet.endpoints, progress=False).ok
-        # circle correction off: this plan's 150 m loiters are flown about 167 m wide, and each
+        # circle correction off: the loiters are flown wider than commanded, and each
         # aircraft's rewrite (at its own time) would move the phases this test reads. The
-        # spacing is re-timed for that wider circle's lap (47.6 s, not 42.8 s), which takes
-        # 1.6 s off uav2's lag: started 15 s late, it still needs its top airspeed
+        # spacing is re-timed for that wider circle's lap, which takes a little off uav2's lag:
+        # started 15 s late, it still needs its top airspeed
         rep = start_fleet(plan, fleet.endpoints, duration_s=300, keep_phase=True, delays_s={"uav2": 15.0},
                           out=io.StringIO(), correct_circle=False)
         speeds = [v.call(lambda x: x.aircraft._eas_target) for v in fleet.vehicles]
@@ -68,8 +72,8 @@ def test_keep_phase_pulls_back_an_aircraft_started_15s_late(tmp_path):
         return statistics.mean(rel)
 
     # on its circle is recognised from the flown track (control.circle), so the approach to the
-    # circle no longer counts: uav2 (started at 29 s) is on its circle from about 90 s
-    assert relative_late(90, 110) < -7.0         # it did start late ...
+    # circle no longer counts: uav2 (started at 34 s) is on its circle from about 100 s
+    assert relative_late(100, 120) < -7.0        # it did start late ...
     assert abs(relative_late(260, 300)) < 2.0    # ... and was pulled back within a few laps
     late = [v for t, name, v in rep.speed_commands if name == "uav2"]
     assert late and max(late) == 26.0                # it sped up, to its limit and no further
