@@ -93,17 +93,25 @@ def test_the_dry_run_takes_every_cells_crew_options():
 @pytest.mark.slow
 def test_one_cell_builds_missions_for_the_crew_launch():
     """The missions of a one-at-a-time launch (ground release from the holds): one take-off every
-    interval, in crew order. Slow: building a crew launch's missions took 56-385 s a cell on the
-    shared 2-core machine (2026-12-20), so one cell, the smallest fleet."""
+    interval, in crew order. Slow: building a crew launch's missions took 19 s (quiet) to 300 s and
+    more (loaded CI) for the cell flown on SITL, rnd2026-11, so that cell made cheaper: the
+    matrix's shortest interval (30 s: fewer join cycles tried before the last aircraft, launched
+    last, reaches its slot) and still air (the wind-aware circle timing is the expensive part);
+    6 s on the loaded 2-core machine (2026-12-20). Still the smallest fleet, its late aircraft."""
+    from dataclasses import replace
+
     from convoy_mav.missions.build import build_missions
 
-    cell = random_cells(2026, 12)[11]        # 3 aircraft, every 59 s, uav1 114 s late (flown on SITL)
-    assert cell.count == 3 and cell.late
+    flown = random_cells(2026, 12)[11]        # 3 aircraft, every 59 s, uav1 114 s late (flown on SITL)
+    assert flown.count == 3 and flown.late
+    cell = replace(flown, interval_s=INTERVAL_S[0], wind_mps=0.0)
     plan = _plan(cell)
+    assert plan.launch_interval_s == cell.interval_s == 30.0
     fleet = build_missions(plan, timing="release")[0]
-    launches = sorted(f.t_launch_s for f in fleet.flights)
-    assert launches == pytest.approx([k * cell.interval_s for k in range(cell.count)])
     assert len(fleet.flights) == cell.count
+    assert [f.name for f in fleet.flights] == [a.name for a in plan.aircraft]
+    # in crew order: aircraft k takes off k intervals after the first
+    assert [f.t_launch_s for f in fleet.flights] == pytest.approx([k * cell.interval_s for k in range(cell.count)])
 
 
 def test_fidelity_reads_reports_with_and_without_separation_and_landing():
