@@ -413,7 +413,11 @@ def build_fleet(plan, opts: tl.Options | None = None) -> Fleet:
         if t_join <= 0:
             continue
         try:
-            flights = [_flight(plan, ap, opts, t_join, alt0[ap.name]) for ap in plan.aircraft]
+            # the last launched first: it is the one that cannot reach an early join, and finding
+            # that before laying out the others saves most of a crew plan's search
+            by_launch = sorted(plan.aircraft, key=lambda ap: -launch_time_s(plan, ap))
+            done = {ap.name: _flight(plan, ap, opts, t_join, alt0[ap.name]) for ap in by_launch}
+            flights = [done[ap.name] for ap in plan.aircraft]
         except MissionError as exc:
             if "cannot reach" not in str(exc):
                 raise

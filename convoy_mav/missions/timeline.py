@@ -660,22 +660,32 @@ def plan_flight(*, index: int, name: str, launch: tuple[float, float], circle_ce
             idx = np.flatnonzero(cross)
             for j in (idx + 1 if pick_turn else idx[:1] + 1):
                 j = int(j)
-                lo, hi, flo = float(grid[j - 1]), float(grid[j]), float(f[j - 1])
-                for _ in range(50):   # bisection: the total time is continuous between grid points
-                    mid = 0.5 * (lo + hi)
+                lo, hi, flo, fhi = float(grid[j - 1]), float(grid[j]), float(f[j - 1]), float(f[j])
+                # the total time is smooth between grid points: a bracketed secant (Illinois) finds
+                # the leg to 1 us in a few layouts where bisection took 50 (crew plans try many k)
+                fm, mid = None, 0.5 * (lo + hi)
+                for _ in range(40):
+                    mid = hi - fhi * (hi - lo) / (fhi - flo) if fhi != flo else 0.5 * (lo + hi)
+                    if not lo < mid < hi:
+                        mid = 0.5 * (lo + hi)
                     fm = total(mid, k)
                     if fm is None:       # no layout between two that have one: not this crossing
                         break
-                    if (fm < 0) == (flo < 0):
-                        lo, flo = mid, fm
+                    if abs(fm) < 1e-6 or hi - lo < 1e-9:
+                        break
+                    if (fm < 0) == (fhi < 0):
+                        hi, fhi = mid, fm
+                        flo *= 0.5
                     else:
-                        hi = mid
-                leg_k = 0.5 * (lo + hi)
-                if fm is None or layout(leg_k) is None:
+                        lo, flo = mid, fm
+                        fhi *= 0.5
+                leg_k = mid
+                g_k = layout(leg_k) if fm is not None else None
+                if g_k is None:
                     continue
-                if layout(leg_k)["t_arc"] + k * lap_s < opts.min_hold_laps * lap_s:
+                if g_k["t_arc"] + k * lap_s < opts.min_hold_laps * lap_s:
                     continue             # too short a hold to phase the aircraft on it
-                cands.append((abs(layout(leg_k).get("turn_rad", 0.0)) if pick_turn else 0.0, k, leg_k))
+                cands.append((abs(g_k.get("turn_rad", 0.0)) if pick_turn else 0.0, k, leg_k))
             if cands and not pick_turn:
                 break
     if cands:
