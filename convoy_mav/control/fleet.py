@@ -406,7 +406,8 @@ class _Session:
         # airspeed step in 8-10 s, and only 4 of 22 lab aircraft were released within 8 s of plan
         spacing = float((self.pm.plan.get("missions") or {}).get("entry_spacing_s") or 0.0)
         tol = max(0.5, min(2.0, 0.25 * spacing)) if spacing > 0 else 0.5
-        self._holds = {n: HoldRelease(h, release_tolerance_s=tol, max_extra_laps=2)
+        # up to 4 laps more: a launch half a lap late takes ~3 laps to phase at the speed limits
+        self._holds = {n: HoldRelease(h, release_tolerance_s=tol, max_extra_laps=4)
                        for n, h in holds_from_plan(self.pm.plan, limits).items()}
         return self._holds
 

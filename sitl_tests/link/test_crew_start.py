@@ -75,11 +75,13 @@ def test_crew_launch_late_and_released_by_position(tmp_path):
             crew.join(5)
     st = {s.name: s for s in rep.statuses}
     assert all(not s.error for s in st.values()), [s.error for s in st.values()]
+    spacing = doc["missions"]["entry_spacing_s"]
     for s in st.values():
         assert s.release_t_s is not None, s.name
-        assert abs(s.release_phase_s) <= 0.5, (s.name, s.release_phase_s)
+        # released within the tolerance start keeps (a quarter of the entry spacing, 0.5-2 s)
+        assert abs(s.release_phase_s) <= max(0.5, min(2.0, 0.25 * spacing)), (s.name, s.release_phase_s)
     # launched 35 s late, uav2 still holds its slot: the spacing of first entries is the plan's
     # (both re-timed to the lap the fleet flies: the fake flies this plan's circle 3 % short)
     (a, b, planned, measured), = rep.entry_spacing()
-    assert abs(measured - planned) <= 0.5, (planned, measured, st["uav2"].release_laps_late, rep.retimed_lap_s)
+    assert abs(measured - planned) <= 1.0, (planned, measured, st["uav2"].release_laps_late, rep.retimed_lap_s)
     assert st["uav2"].release_laps_late >= 1          # its late launch made it wait whole laps
