@@ -363,7 +363,7 @@ def _precheck(pm: PlanMissions, mapping: dict[str, int], vehicles: dict, home_ma
                             f"MAV_CMD_GET_HOME_POSITION); cannot check its home against the plan's launch "
                             f"point (--home-timeout waits longer, --max-home-distance 0 skips it)")
             continue
-        if pm.plan.get("crew"):
+        if pm.plan.get("crew") and not in_flight:
             # the crew brief: where it stands and the heading it faces (link.launch_check)
             from convoy_mav.link.launch_check import stand_problems
 

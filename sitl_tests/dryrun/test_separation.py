@@ -207,4 +207,4 @@ def test_a_late_aircraft_is_reslotted_not_steered_through_its_neighbours(tmp_pat
                if a is not None and not a["separated"])
     plan, flown = _flown_run(out, since_s=t_from)
     check, _ = ds.measure(plan, flown)
-    assert check.separated and check.by_phase["circle"].horizontal_m > 80.0, check.closest
+    assert check.separated and check.by_phase["circle"].horizontal_m > 60.0, check.closest

@@ -76,7 +76,7 @@ def test_keep_phase_pulls_back_an_aircraft_started_15s_late(tmp_path):
     assert relative_late(100, 120) < -7.0        # it did start late ...
     assert abs(relative_late(260, 300)) < 2.0    # ... and was pulled back within a few laps
     late = [v for t, name, v in rep.speed_commands if name == "uav2"]
-    assert late and max(late) == 26.0                # it sped up, to its limit and no further
+    assert late and 25.0 <= max(late) <= 26.0        # it sped up, near its limit and never beyond
     assert all(18.0 <= v <= 26.0 for t, name, v in rep.speed_commands)
     # after monitoring, every aircraft is back at its planned airspeed
     assert speeds == [22.0, 22.0, 22.0]

@@ -17,10 +17,12 @@ def _commands(path: Path) -> list[int]:
     return [wp.wp(i).command for i in range(wp.count())]
 
 
-def test_release_timing_from_the_cli(tmp_path, capsys):
+def test_release_timing_from_the_cli(tmp_path, capsys, default_common):
+    # the default launched all at T0 (missions/default.toml launches one every 30 s, which
+    # defaults to release timing): mission timing by default, release when asked
     a, b = tmp_path / "a", tmp_path / "b"
-    assert main(["plan", str(MISSIONS / "default.toml"), "--out", str(a)]) == 0
-    assert main(["plan", str(MISSIONS / "default.toml"), "--out", str(b), "--timing", "release"]) == 0
+    assert main(["plan", str(default_common), "--out", str(a)]) == 0
+    assert main(["plan", str(default_common), "--out", str(b), "--timing", "release"]) == 0
     err = capsys.readouterr().err
     doc_a, doc_b = (json.loads((d / "plan.json").read_text()) for d in (a, b))
     assert doc_a["missions"]["timing"] == "mission" and doc_b["missions"]["timing"] == "release"
