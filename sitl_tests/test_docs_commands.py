@@ -268,6 +268,9 @@ def check_command(c: Command) -> None:
     if argv[0] == "kill":
         assert c.block.run and re.fullmatch(r"%\d+", argv[1]), f"{where}: kill only a job of a run block"
         return
+    if argv[0] == "wait":
+        assert c.block.run and len(argv) == 1, f"{where}: wait (for the jobs a run block stopped), no arguments"
+        return
     if argv[0] == "ip":
         assert argv[1:] == ["link", "set", "lo", "up"], where
         return

@@ -21,11 +21,10 @@ RAW = {"a Python dict": re.compile(r"\{'|': "), "a Python list or tuple": re.com
 
 @pytest.mark.timeout(240)
 @pytest.mark.parametrize("scenario", ["default", "wide_sensor"])
-def test_report_md_has_an_options_table_rounded_figures_and_no_reprs(tmp_path, capsys, scenario):
-    from conftest import common_start_copy
-
+def test_report_md_has_an_options_table_rounded_figures_and_no_reprs(tmp_path, capsys, scenario, default_common):
     out = tmp_path / scenario
-    src = common_start_copy(MISSIONS / f"{scenario}.toml", tmp_path)   # --start common: all at T0
+    # --start common: all at T0 (missions/default.toml launches one every 30 s)
+    src = default_common if scenario == "default" else MISSIONS / f"{scenario}.toml"
     rc = main(["dryrun", str(src), "--out", str(out), "--laps", "1", "--start", "common",
                "--no-land"])
     rep = json.loads((out / "report.json").read_text())
