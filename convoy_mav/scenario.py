@@ -15,7 +15,7 @@ with the dotted key, the bad value and what was expected. No planning decisions 
     [wind]     speed_mps, from_deg (compass, where the wind blows from)          (optional)
     [plan]     layout, direction, min_separation_m, handoff_margin_s, layer_spacing_m,
                center_bearing_deg, flown_radius_error_m = [min, max],
-               min_vertical_separation_m                                      (optional)
+               min_vertical_separation_m, altitude_tolerance_m                (optional)
     [launch]   lat_deg, lon_deg, alt_amsl_m (take-off / home; default the convoy),
                heading_deg (compass launch heading of every aircraft; default: one the plan
                picks and states), interval_s (the crew's launch cadence)  (optional)
@@ -102,6 +102,10 @@ class PlanSpec:
     flown_radius_error_m: tuple[float, float] | None
     # two aircraft are separated when horizontally >= min_separation_m OR vertically >= this
     min_vertical_separation_m: float = 30.0
+    # metres an autopilot may stray from its commanded altitude: layers (holds, the way home) are
+    # min_vertical_separation_m + 2x this apart, so two aircraft each this far off still keep the
+    # minimum (ArduPlane SITL held two layers 26.4 m apart for a commanded 30 m in 6.5 m/s wind)
+    altitude_tolerance_m: float = 5.0
 
 
 @dataclass(frozen=True)
@@ -176,7 +180,8 @@ _SCHEMA = {
                  "sysids", "tracking_margin_m", "min_airspeed_mps", "max_airspeed_mps", "takeoff"},
     "wind": {"speed_mps", "from_deg"},
     "plan": {"layout", "direction", "min_separation_m", "handoff_margin_s", "layer_spacing_m",
-             "center_bearing_deg", "flown_radius_error_m", "min_vertical_separation_m"},
+             "center_bearing_deg", "flown_radius_error_m", "min_vertical_separation_m",
+             "altitude_tolerance_m"},
     "launch": {"lat_deg", "lon_deg", "alt_amsl_m", "heading_deg", "interval_s"},
     "autopilot": {"navl1_lim_bank_deg", "navl1_period_s", "compensate_radius", "radius_uncertainty_m",
                   "speed_uncertainty", "sitl_pitot", "sitl_earth", "roll_limit_deg",
@@ -416,6 +421,7 @@ def parse_scenario(data: dict, source: str = "<dict>") -> Scenario:
         center_bearing_deg=pl.number("center_bearing_deg", None, lo=0, hi=360, hi_open=True, what=" (compass degrees)"),
         flown_radius_error_m=err,
         min_vertical_separation_m=pl.number("min_vertical_separation_m", 30.0, lo=0, hi=1000, what=" (metres)"),
+        altitude_tolerance_m=pl.number("altitude_tolerance_m", 5.0, lo=0, hi=100, what=" (metres)"),
     )
     au = _Section("autopilot", data.get("autopilot", {}))
     autopilot_spec = AutopilotSpec(

@@ -788,6 +788,23 @@ def start_fleet(plan_dir: str | Path, connections: list[str], *, sysid_map: dict
     return report
 
 
+def _launch_times(ses: _Session, delays_s: dict, out) -> dict[str, float]:
+    """When start takes off each aircraft (own clock since T0): its planned start, and a delayed
+    one when the runway is free (control.runway), said on a line of its own."""
+    from convoy_mav.control.runway import RUNWAY_GAP_FRACTION, runway_times
+
+    planned = {a.name: a.start_s for a in ses.ft.aircraft}
+    interval = float((ses.pm.plan.get("crew") or {}).get("interval_s") or 0.0)
+    times = runway_times(planned, delays_s, interval)
+    for name, t in times.items():
+        want = planned[name] + max(0.0, delays_s.get(name, 0.0))
+        if t > want + 1e-6:
+            print(f"{name}: {delays_s[name]:g} s late; takes off at +{t:.1f} s, when the runway is free "
+                  f"({RUNWAY_GAP_FRACTION * interval:g} s from every other take-off), not at +{want:.1f} s",
+                  file=out, flush=True)
+    return times
+
+
 def _stand_problems(plan_doc: dict, ft, found) -> list[str]:
     """Aircraft on the ground that do not stand where the plan's crew brief launches them, or face
     another heading (link.launch_check); airborne ones are not judged."""
@@ -827,8 +844,7 @@ def _monitor(ses: _Session, report: StartReport, stop: threading.Event, *, durat
              status_period_s: float, timeouts: Timeouts, out) -> None:
     """The loop after T0: start and release on schedule, measure, correct, keep phase, print."""
     ft, st = ses.ft, ses.st
-    to_start = {} if start_mode in ("common", "crew") else {a.name: a.start_s + delays_s.get(a.name, 0.0)
-                                                            for a in ft.aircraft}
+    to_start = {} if start_mode in ("common", "crew") else _launch_times(ses, delays_s, out)
     crew = start_mode == "crew"
     to_release = {a.name: a.release_s + delays_s.get(a.name, 0.0) for a in ft.aircraft
                   if a.release_s is not None and a.release_seq is not None}

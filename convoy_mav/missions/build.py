@@ -99,9 +99,11 @@ def launch_interval_s(plan) -> float:
 
 def crew_layer_step_m(plan, opts) -> float:
     """Height between two crew-launched aircraft's hold layers (metres): the scenario's
-    min_vertical_separation_m, at least the layer spacing."""
-    v = _get(plan.scenario, "plan.min_vertical_separation_m", 30.0)
-    return max(float(v or 0.0), float(opts.layer_step_m or 0.0))
+    min_vertical_separation_m plus twice its altitude_tolerance_m (missions.landing.vertical_step_m),
+    at least the layer spacing."""
+    from convoy_mav.missions.landing import vertical_step_m
+
+    return max(vertical_step_m(plan), float(opts.layer_step_m or 0.0))
 
 
 def default_timing(plan) -> str:

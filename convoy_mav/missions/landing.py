@@ -8,7 +8,8 @@ Geometry (ENU metres about the plan's origin, altitudes relative to home):
   (AP_Landing_Slope: the slope is (prev_WP alt - land alt) / distance) and sets no limit of its
   own, so the same slope is used for both;
 - each aircraft has its own home layer: circle altitude + (index + 1) x the plan's vertical
-  separation ([plan] min_vertical_separation_m, 30 m if absent): distinct for every aircraft;
+  layer step (vertical_step_m: [plan] min_vertical_separation_m + 2 x altitude_tolerance_m,
+  40 m by default): distinct for every aircraft;
 - "leave": just outside its circle (LEAVE_OUT_M) on the side of its entry point, at the circle's
   altitude, with an acceptance radius of LEAVE_ACCEPT_M: reached at once from the circle, so the
   next leg starts there whatever line the autopilot took the previous one from (ArduPlane
@@ -29,6 +30,7 @@ from dataclasses import dataclass
 LAND_GLIDE_DEG = 4.0            # a degree inside PX4's FW_LND_ANG default (5 deg)
 LAND_APPROACH_ALT_M = 30.0      # final approach fix, metres above home
 VERTICAL_STEP_DEFAULT_M = 30.0  # [plan] min_vertical_separation_m default (scenario.py)
+ALTITUDE_TOLERANCE_DEFAULT_M = 5.0  # [plan] altitude_tolerance_m default (scenario.py)
 TRANSIT_OUT_MIN_M = 150.0       # the transit point lies at least this far outside the circle
 LEAVE_OUT_M = 20.0              # the leave point: this far outside the circle
 LEAVE_ACCEPT_M = 80.0           # its acceptance radius (ArduPlane p2, whole metres; PX4 p2)
@@ -45,10 +47,14 @@ class LandingRoute:
 
 
 def vertical_step_m(plan) -> float:
+    """Height between two aircraft's own layers (holds, the way home), metres: [plan]
+    min_vertical_separation_m + 2 x altitude_tolerance_m, so that two aircraft each straying the
+    tolerance from their layer are still the minimum apart."""
     sc = getattr(plan, "scenario", None)
     pl = getattr(sc, "plan", None) if sc is not None else None
     v = getattr(pl, "min_vertical_separation_m", None) if pl is not None else None
-    return float(v) if v else VERTICAL_STEP_DEFAULT_M
+    tol = getattr(pl, "altitude_tolerance_m", None) if pl is not None else None
+    return (float(v) if v else VERTICAL_STEP_DEFAULT_M) + 2.0 * float(tol if tol is not None else ALTITUDE_TOLERANCE_DEFAULT_M)
 
 
 def home_layer_m(plan, f) -> float:
