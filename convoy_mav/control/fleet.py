@@ -55,6 +55,9 @@ from convoy_mav.missions.items import MissionItem
 # long as it flies the loiter item (also while a rewritten loiter converges onto its new radius:
 # its angle about the centre, which is what phase keeping uses, stays meaningful)
 RECOGNISE_ARC_RAD = 0.25 * math.pi
+# crew start: an aircraft not armed this long (at least one launch interval) after its planned
+# launch is reported as not flying its slot, with what the convoy gets without it (seconds)
+LAUNCH_GRACE_S = 30.0
 
 
 @dataclass(frozen=True)
@@ -116,6 +119,8 @@ class StartReport:
     # after a re-timing: per aircraft (a planned convoy-disk entry, s after T0; the lap, s) of
     # the timeline as re-timed, for judging the entries flown after it
     retimed_entries: dict[str, tuple[float, float]] = field(default_factory=dict)
+    # (t_s after T0, every aircraft then not flying its slot): each time one more was found
+    missing: list[tuple[float, list[str]]] = field(default_factory=list)
 
     def status(self, name: str) -> AircraftStatus:
         return next(s for s in self.statuses if s.name == name)
@@ -597,6 +602,34 @@ class _Session:
             tr.retime(lap, now)
         report.retimed_lap_s = lap
 
+    # -- an aircraft that does not fly ---------------------------------------------------------
+    def not_flying(self, crew: bool, known: set[str]) -> set[str]:
+        """Aircraft newly found not flying their slot: refused by the vehicle, or (crew start)
+        not taken off one launch interval (at least LAUNCH_GRACE_S) after their planned launch."""
+        interval = float((self.pm.plan.get("crew") or {}).get("interval_s") or 0.0)
+        grace = max(LAUNCH_GRACE_S, interval)
+        out = set()
+        for a in self.ft.aircraft:
+            s = self.st[a.name]
+            if a.name in known or not self.t0:
+                continue
+            if s.error or (crew and not s.started and self.since_t0(a.name) > a.start_s + grace):
+                out.add(a.name)
+        return out
+
+    def missing_line(self, newly: set[str], missing: set[str], crew: bool) -> str:
+        """One line: who is not flying, and what the convoy gets without them (control.missing)."""
+        from convoy_mav.control.missing import empty_slots
+
+        order = sorted(self.ft.aircraft, key=lambda a: (a.first_entry_s is None, a.first_entry_s or 0.0))
+        plan = self.pm.plan
+        e = empty_slots(float(plan.get("lap_s") or self.ft.lap_s), float(plan.get("dwell_s") or 0.0),
+                        len(order), int(plan.get("n_required") or len(order)),
+                        {i for i, a in enumerate(order) if a.name in missing})
+        why = ", ".join(f"{n} has not taken off by +{self.since_t0(n):.0f} s (its launch +{self.by_name[n].start_s:.0f} s)"
+                        if crew and not self.st[n].error else f"{n} refused" for n in sorted(newly))
+        return f"{why}: its slot stays empty; {e.sentence()}"
+
     # -- phase keeping ----------------------------------------------------------------------
     def slot_ahead(self, now: dict[str, float]) -> dict[str, float]:
         """On one shared circle: each settled aircraft's timing error (s, + ahead) against the
@@ -854,6 +887,7 @@ def _monitor(ses: _Session, report: StartReport, stop: threading.Event, *, durat
     tty = hasattr(out, "isatty") and out.isatty()
     last_print = -1e9
     reported: set[str] = set()
+    missing: set[str] = set()          # not flying its slot: never launched, or refused
     try:
         while not stop.is_set():
             # a vehicle that refused: its reason once, on its own line, and no more attempts for it
@@ -868,6 +902,16 @@ def _monitor(ses: _Session, report: StartReport, stop: threading.Event, *, durat
                 for s in ses.statuses:
                     if not s.started and ses.crew_launched(s.name):
                         s.started = True
+                        if s.name in missing:
+                            missing.discard(s.name)
+                            print(("\r\033[K" if tty else "") + f"{s.name}: took off at "
+                                  f"+{ses.since_t0(s.name):.0f} s; it is released by position into its slot",
+                                  file=out, flush=True)
+            newly = ses.not_flying(crew, missing)
+            if newly:
+                missing |= newly
+                report.missing.append((min(ses.since_t0(n) for n in newly), sorted(missing)))
+                print(("\r\033[K" if tty else "") + ses.missing_line(newly, missing, crew), file=out, flush=True)
             for name in list(to_start):
                 if ses.since_t0(name) >= to_start[name]:
                     del to_start[name]
@@ -890,7 +934,7 @@ def _monitor(ses: _Session, report: StartReport, stop: threading.Event, *, durat
                 line = ses.status_line()
                 print(("\r" + line + "\033[K") if tty else line, file=out, end="" if tty else "\n", flush=True)
             if duration_s is not None and not to_start and not to_release \
-                    and all(hr.released or st[n].error for n, hr in holds.items()) \
+                    and all(hr.released or st[n].error or n in missing for n, hr in holds.items()) \
                     and min(ses.since_t0(a.name) for a in ft.aircraft) >= duration_s:
                 break
             # sleep to the next scheduled action if it is sooner (at 20x, 20 ms is 0.4 s)

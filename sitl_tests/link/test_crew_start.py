@@ -85,3 +85,36 @@ def test_crew_launch_late_and_released_by_position(tmp_path):
     (a, b, planned, measured), = rep.entry_spacing()
     assert abs(measured - planned) <= 1.0, (planned, measured, st["uav2"].release_laps_late, rep.retimed_lap_s)
     assert st["uav2"].release_laps_late >= 1          # its late launch made it wait whole laps
+
+
+@pytest.mark.timeout(180)
+def test_an_aircraft_the_crew_never_launches_is_reported_with_the_coverage_left(tmp_path):
+    (tmp_path / "crew.toml").write_text(SCENARIO)
+    assert main(["plan", str(tmp_path / "crew.toml"), "--out", str(tmp_path / "p")]) == 0
+    plan = tmp_path / "p"
+    doc = json.loads((plan / "plan.json").read_text())
+    uav2_launch = next(r["start_s"] for r in doc["schedule"] if r["name"] == "uav2")
+    with Fleet(count=2, autopilot="ardupilot", speedup=SPEEDUP, home=(-35.363262, 149.165237, 584.0),
+               headings_deg=[30.0, 30.0]) as fleet:
+        assert upload_fleet(plan, fleet.endpoints, progress=False, out=io.StringIO()).ok
+        stop = threading.Event()
+        crew = threading.Thread(target=_crew, args=(fleet, {0: 10.0}, stop), daemon=True)   # uav2 stays
+        crew.start()
+        out = io.StringIO()
+        try:
+            # the grace is one launch interval (40 s) after uav2's launch
+            rep = start_fleet(plan, fleet.endpoints, duration_s=uav2_launch + 40.0 + 20.0, start_mode="crew",
+                              out=out, position_rate_hz=5 * SPEEDUP, correct_circle=False)
+        finally:
+            stop.set()
+            crew.join(5)
+    text = out.getvalue()
+    (t, names), = rep.missing
+    assert names == ["uav2"] and uav2_launch + 40.0 <= t <= uav2_launch + 40.0 + 5.0, (t, uav2_launch)
+    line = next(x for x in text.splitlines() if "has not taken off" in x)
+    assert line.startswith("uav2 has not taken off") and "its slot stays empty" in line
+    n = doc["n_required"]
+    assert f"flying 1 of 2 ({n} needed)" in line
+    # one aircraft of a fleet that needs 2 sees the convoy for one dwell per lap: the paper's bound
+    bound = 100 * doc["dwell_s"] / doc["lap_s"]
+    assert f"at best {bound:.1f} %" in line, line
