@@ -411,8 +411,15 @@ class _Session:
         # airspeed step in 8-10 s, and only 4 of 22 lab aircraft were released within 8 s of plan
         spacing = float((self.pm.plan.get("missions") or {}).get("entry_spacing_s") or 0.0)
         tol = max(0.5, min(2.0, 0.25 * spacing)) if spacing > 0 else 0.5
-        # up to 4 laps more: a launch half a lap late takes ~3 laps to phase at the speed limits
-        self._holds = {n: HoldRelease(h, release_tolerance_s=tol, max_extra_laps=4)
+        # after 4 laps more (a launch half a lap late takes ~3 to phase at the speed limits) a pass
+        # is let go within half the time the entry spacing leaves beyond the minimum separation
+        # on the circle; never farther off (a late aircraft forced off at +4.3 s came 35 m from
+        # its neighbour on the fake)
+        v = float(self.pm.plan.get("loiter_tas_mps") or self.ft.aircraft[0].airspeed_mps)
+        sc = self.pm.plan.get("scenario")
+        min_sep = float(((sc.get("plan") or {}) if isinstance(sc, dict) else {}).get("min_separation_m") or 50.0)
+        safe = 0.5 * (spacing - min_sep / v) if spacing > 0 and v > 0 else tol
+        self._holds = {n: HoldRelease(h, release_tolerance_s=tol, max_extra_laps=4, safe_tolerance_s=safe)
                        for n, h in holds_from_plan(self.pm.plan, limits).items()}
         return self._holds
 

@@ -12,8 +12,13 @@ same slot. What is left is the phase of the aircraft's passes against that beat,
 a lap: the launch's error modulo a lap. While it holds, its airspeed is set to move its passes
 onto the beat (slower by 18/22 takes 7 s a 33 s lap, faster by 24/22 takes 3 s); half a lap
 before the target pass it flies the planned airspeed again, so the leg to J is flown as timed.
-A pass still more than `release_tolerance_s` off the beat waits a lap more (up to
-`max_extra_laps`), then goes anyway and phase keeping on the circle takes over.
+A pass still more than `release_tolerance_s` off the beat waits a lap more; after
+`max_extra_laps` one within `safe_tolerance_s` goes (its neighbours on the circle still the
+minimum apart) and phase keeping on the circle takes the rest; one farther off keeps holding.
+In wind the hold is flown at an uneven angular rate: a position's time to E is integrated at the
+groundspeed along the hold (Hold.time_to_go_s); timed as a uniform turn, the phase of an
+aircraft on a hold in 6.5 m/s of wind swung +-3 s round each lap (lab cell rnd2026-01), and
+the phasing chased it for laps.
 
 Frame: ENU metres about the convoy, angles CCW from east; times in the aircraft's own vehicle
 seconds after T0 (the schedule's clock).
@@ -51,6 +56,31 @@ class Hold:
     airspeed_min_mps: float
     airspeed_max_mps: float
     beat_s: float = 0.0         # the slot's period: the protection circle's lap as flown (0: lap_s)
+    wind_e_mps: float = 0.0     # the plan's wind (toward east / north, m/s) and true airspeed: in
+    wind_n_mps: float = 0.0     # wind the hold is flown at an uneven angular rate (groundspeed
+    tas_mps: float = 0.0        # V + W.t along the track), so a position's time to E is integrated
+
+    def time_to_go_s(self, theta_rad: float, togo_rad: float, steps: int = 24) -> float:
+        """Seconds from angle theta (about the hold's centre, CCW from east) to E, togo_rad ahead
+        in the turn's sense, at the planned airspeed in the plan's wind, scaled so that a whole
+        lap takes lap_s (the plan's lap as flown). Still air: togo / 2 pi of a lap."""
+        w = math.hypot(self.wind_e_mps, self.wind_n_mps)
+        if w < 0.05 or self.tas_mps <= w:
+            return togo_rad / TWO_PI * self.lap_s
+
+        def inv_gs(th: float) -> float:       # 1 / groundspeed along the tangent at th
+            te, tn = -self.direction * math.sin(th), self.direction * math.cos(th)
+            along = self.wind_e_mps * te + self.wind_n_mps * tn
+            cross = self.wind_e_mps * tn - self.wind_n_mps * te
+            return 1.0 / (along + math.sqrt(self.tas_mps ** 2 - cross ** 2))
+
+        def arc(th0: float, dth: float, n: int) -> float:   # midpoint rule, angle units
+            h = dth / n
+            return sum(inv_gs(th0 + self.direction * (i + 0.5) * h) for i in range(n)) * h
+
+        full = arc(0.0, TWO_PI, 4 * steps)
+        n = max(2, int(steps * togo_rad / TWO_PI) + 2)
+        return arc(theta_rad, togo_rad, n) / full * self.lap_s
 
 
 @dataclass(frozen=True)
@@ -67,9 +97,13 @@ class HoldRelease:
     """Phases one holding aircraft onto its beat and decides its release (see the module)."""
 
     def __init__(self, hold: Hold, *, release_tolerance_s: float = 0.5, phase_tolerance_s: float = 0.15,
-                 release_window_s: float = 0.6, max_extra_laps: int = 6, min_arc_rad: float = math.pi / 2):
+                 release_window_s: float = 0.6, max_extra_laps: int = 6, min_arc_rad: float = math.pi / 2,
+                 safe_tolerance_s: float | None = None):
         self.h = hold
         self.release_tolerance_s = release_tolerance_s
+        # after max_extra_laps a pass this far off the beat goes too (the neighbours on the circle
+        # are still the minimum apart); one farther keeps holding: never released into a neighbour
+        self.safe_tolerance_s = max(release_tolerance_s, safe_tolerance_s or 0.0)
         self.phase_tolerance_s = phase_tolerance_s
         self.release_window_s = release_window_s
         self.max_extra_laps = max_extra_laps
@@ -125,7 +159,7 @@ class HoldRelease:
         # its phase is where it is against the beat, timed at the planned rate: a position, not
         # a forecast at today's airspeed (which the phasing itself changes)
         beat = beat_s or h.beat_s or h.lap_s
-        t_nom = t_s + togo * h.lap_s / TWO_PI
+        t_nom = t_s + h.time_to_go_s(theta, togo)
         self.phase_abs_s = wrap(phase_of(t_nom) if phase_of is not None else t_nom - h.release_s, beat)
         phase = wrap(self.phase_abs_s - offset_s, beat)
         beat0 = t_pass - phase                  # the (fleet's) beat this pass is nearest to
@@ -140,7 +174,8 @@ class HoldRelease:
         # changes the leg to J by ~0.01 s, timeline.EXIT_WINDOW_RAD)
         window = max(self.release_window_s, 1.5 * (self._dt or 0.0))
         if togo / omega <= window and t_pass >= h.release_s + offset_s - self.release_tolerance_s:
-            if abs(phase) <= self.release_tolerance_s or self.extra >= self.max_extra_laps:
+            if abs(phase) <= self.release_tolerance_s or \
+                    (self.extra >= self.max_extra_laps and abs(phase) <= self.safe_tolerance_s):
                 release = True
             elif self._last_pass is None or t_pass - self._last_pass > 0.5 * h.lap_s:
                 self.extra += 1          # this pass misses the beat: another lap of phasing
@@ -201,6 +236,7 @@ def holds_from_plan(plan: dict, airspeed_limits: dict[str, tuple[float, float]] 
     if (plan.get("missions") or {}).get("timing") != "release":
         return {}
     sched = {r["name"]: r for r in plan.get("schedule") or [] if "name" in r}
+    opts = (plan.get("missions") or {}).get("options") or {}
     limits = airspeed_limits or {}
     out = {}
     for ac in plan.get("aircraft") or []:
@@ -221,5 +257,7 @@ def holds_from_plan(plan: dict, airspeed_limits: dict[str, tuple[float, float]] 
             lap_s=float(st["lap_s"]), exit_e_m=float(r["release_at_e_m"]), exit_n_m=float(r["release_at_n_m"]),
             release_s=float(r["release_s"]), staging_seq=seq, release_seq=int(r["release_seq"]),
             airspeed_mps=v, airspeed_min_mps=float(lo), airspeed_max_mps=float(hi),
-            beat_s=float((plan.get("missions") or {}).get("lap_s") or plan.get("lap_s") or 0.0))
+            beat_s=float((plan.get("missions") or {}).get("lap_s") or plan.get("lap_s") or 0.0),
+            wind_e_mps=float(opts.get("wind_e_mps") or 0.0), wind_n_mps=float(opts.get("wind_n_mps") or 0.0),
+            tas_mps=float(ac.get("true_airspeed_mps") or v))
     return out

@@ -83,3 +83,81 @@ def test_coarse_looks_still_make_the_first_beat(dt):
     angle0 = theta_e - (150.0 % LAP) * V / R
     t_rel, t_pass, _ = _fly(h, h.release_s - 150.0 + 9.0, angle0, dt=dt)
     assert abs(t_pass - h.release_s) <= 0.5, (t_rel, t_pass)
+
+
+def _wind_hold(we: float, wn: float, direction: int = 1, release_s: float = 300.0) -> Hold:
+    """A hold flown at V through the air in wind (we, wn) m/s: its lap from the groundspeed."""
+    h0 = Hold(name="uav3", center_e_m=-800.0, center_n_m=400.0, radius_m=R, direction=direction, lap_s=LAP,
+              exit_e_m=-800.0 + R, exit_n_m=400.0, release_s=release_s, staging_seq=5, release_seq=6,
+              airspeed_mps=V, airspeed_min_mps=18.0, airspeed_max_mps=24.0, wind_e_mps=we, wind_n_mps=wn,
+              tas_mps=V)
+    lap = _ground_lap(h0, V)
+    return Hold(**{**h0.__dict__, "lap_s": lap, "beat_s": lap})
+
+
+def _gs(h: Hold, th: float, v: float) -> float:
+    te, tn = -h.direction * math.sin(th), h.direction * math.cos(th)
+    along = h.wind_e_mps * te + h.wind_n_mps * tn
+    cross = h.wind_e_mps * tn - h.wind_n_mps * te
+    return along + math.sqrt(v * v - cross * cross)
+
+
+def _ground_lap(h: Hold, v: float, n: int = 20000) -> float:
+    return sum(R * (2 * math.pi / n) / _gs(h, (i + 0.5) * 2 * math.pi / n, v) for i in range(n))
+
+
+@pytest.mark.parametrize("wind", [(6.1, -2.2), (0.0, 7.0), (-5.0, -4.0)])
+def test_in_wind_the_phase_is_steady_round_the_hold_and_the_release_on_the_beat(wind):
+    # lab cell rnd2026-01 (6.5 m/s): timed as a uniform turn, a holding aircraft's phase swung
+    # +-3 s round each lap and its release was chased for laps
+    h = _wind_hold(*wind)
+    hr = HoldRelease(h)
+    theta_e = math.atan2(h.exit_n_m - h.center_n_m, h.exit_e_m - h.center_e_m)
+    phases, t, th = [], 100.0, theta_e + 1.0
+    while t < 100.0 + 2 * h.lap_s:              # no speed change: the planned airspeed throughout
+        e, n = h.center_e_m + R * math.cos(th), h.center_n_m + R * math.sin(th)
+        st_ = hr.step(t, e, n, h.staging_seq)
+        if st_.phase_error_s is not None and hr.settled:
+            phases.append(st_.phase_error_s)
+        th += h.direction * _gs(h, th, V) / R * 0.1
+        t += 0.1
+    assert max(phases) - min(phases) <= 0.1, (min(phases), max(phases))
+
+
+@pytest.mark.parametrize("late_s", [0.0, 13.0, 100.0])
+def test_in_wind_a_late_launch_is_released_on_the_beat(late_s):
+    h = _wind_hold(6.1, -2.2)
+    hr = HoldRelease(h)
+    theta_e = math.atan2(h.exit_n_m - h.center_n_m, h.exit_e_m - h.center_e_m)
+    t, th, v, v_cmd = h.release_s - 150.0 + late_s, theta_e + 2.0, V, V
+    while True:
+        e, n = h.center_e_m + R * math.cos(th), h.center_n_m + R * math.sin(th)
+        step = hr.step(t, e, n, h.staging_seq)
+        if step.speed_mps is not None:
+            v_cmd = step.speed_mps
+        if step.release:
+            break
+        v += (v_cmd - v) * 0.2 / 4.0
+        th += h.direction * _gs(h, th, v) / R * 0.2
+        t += 0.2
+        assert t < h.release_s + 20 * h.lap_s, "never released"
+    # where it is now, as time at the planned airspeed to E, against the beat (the ground lap)
+    togo = (h.direction * (theta_e - th)) % (2 * math.pi)
+    t_pass = t + h.time_to_go_s(th, togo)
+    assert abs(wrap(t_pass - h.release_s, h.lap_s)) <= 0.5 + 0.2
+
+
+def test_never_released_far_off_the_beat_after_the_extra_laps():
+    h = _hold()
+    hr = HoldRelease(h, max_extra_laps=0, release_tolerance_s=0.5, safe_tolerance_s=1.5)
+    theta_e = math.atan2(h.exit_n_m - h.center_n_m, h.exit_e_m - h.center_e_m)
+    # a pass of E 5 s after the beat, looked at as it reaches E: no airspeed to phase with
+    t = h.release_s + 5.0 - 3.0
+    th = theta_e - h.direction * 3.0 * V / R
+    released = []
+    for _ in range(200):
+        e, n = h.center_e_m + R * math.cos(th), h.center_n_m + R * math.sin(th)
+        released.append(hr.step(t, e, n, h.staging_seq).release)
+        th += h.direction * V / R * 0.05
+        t += 0.05
+    assert not any(released)
