@@ -52,16 +52,25 @@ def _crew(fleet, launches_s: dict[int, float], stop: threading.Event) -> None:
         fleet.vehicles[i].call(lambda v: (v.aircraft.set_mode("AUTO"), v.aircraft.arm(True)))
 
 
-@pytest.mark.timeout(240)
-def test_crew_launch_late_and_released_by_position(tmp_path):
+def _planned(tmp_path):
+    """The crew scenario planned: (plan directory, plan.json)."""
     (tmp_path / "crew.toml").write_text(SCENARIO)
     assert main(["plan", str(tmp_path / "crew.toml"), "--out", str(tmp_path / "p")]) == 0
     plan = tmp_path / "p"
-    doc = json.loads((plan / "plan.json").read_text())
+    return plan, json.loads((plan / "plan.json").read_text())
+
+
+def _fleet():
+    return Fleet(count=2, autopilot="ardupilot", speedup=SPEEDUP, home=(-35.363262, 149.165237, 584.0),
+                 headings_deg=[30.0, 30.0])
+
+
+@pytest.mark.timeout(240)
+def test_crew_launch_late_and_released_by_position(tmp_path):
+    plan, doc = _planned(tmp_path)
     assert doc["missions"]["timing"] == "release"
     last_join = max(r["join_s"] for r in doc["schedule"])
-    with Fleet(count=2, autopilot="ardupilot", speedup=SPEEDUP, home=(-35.363262, 149.165237, 584.0),
-               headings_deg=[30.0, 30.0]) as fleet:
+    with _fleet() as fleet:
         assert upload_fleet(plan, fleet.endpoints, progress=False, out=io.StringIO()).ok
         stop = threading.Event()
         # uav1 when start has begun watching, uav2 75 s after it: 35 s later than the plan's 40 s
@@ -89,13 +98,9 @@ def test_crew_launch_late_and_released_by_position(tmp_path):
 
 @pytest.mark.timeout(180)
 def test_an_aircraft_the_crew_never_launches_is_reported_with_the_coverage_left(tmp_path):
-    (tmp_path / "crew.toml").write_text(SCENARIO)
-    assert main(["plan", str(tmp_path / "crew.toml"), "--out", str(tmp_path / "p")]) == 0
-    plan = tmp_path / "p"
-    doc = json.loads((plan / "plan.json").read_text())
+    plan, doc = _planned(tmp_path)
     uav2_launch = next(r["start_s"] for r in doc["schedule"] if r["name"] == "uav2")
-    with Fleet(count=2, autopilot="ardupilot", speedup=SPEEDUP, home=(-35.363262, 149.165237, 584.0),
-               headings_deg=[30.0, 30.0]) as fleet:
+    with _fleet() as fleet:
         assert upload_fleet(plan, fleet.endpoints, progress=False, out=io.StringIO()).ok
         stop = threading.Event()
         crew = threading.Thread(target=_crew, args=(fleet, {0: 10.0}, stop), daemon=True)   # uav2 stays
