@@ -153,6 +153,10 @@ def plan_document(plan, fleet: Fleet, missions: dict[str, list[MissionItem]], se
     doc["separation"] = plan_separation(plan, fleet).as_dict()
     doc["schedule"] = sched
     doc["crew"] = crew_brief(plan, fleet)
+    from convoy_mav.missions.relief_brief import relief_doc, relief_for
+    rp = relief_for(plan, fleet)         # a watch longer than a battery: who relieves whom
+    if rp is not None:
+        doc["relief"] = relief_doc(rp, [ap.name for ap in plan.aircraft])
     for ac, ap, f in zip(doc["aircraft"], plan.aircraft, fleet.flights):
         sc_lat, sc_lon = _ll(plan, *f.staging_center)
         sk_lat, sk_lon = _ll(plan, *f.staging_command_center)
@@ -281,15 +285,20 @@ def write_plan_dir(plan, out_dir: Path, *, timing: str | None = None, opts=None,
     feats = map_features(plan, fleet)
     texts["plan.geojson"] = geojson.dumps(feats, name=plan.scenario.name)
     texts["plan.kml"] = kml.dumps(feats, name=f"convoy-mav {plan.scenario.name}")
-    png = render_png(plan, fleet)
+    pngs = {"plan.png": render_png(plan, fleet)}
+    if "relief" in doc:
+        from convoy_mav.missions.relief_brief import relief_for, relief_png
+        pngs["relief.png"] = relief_png(relief_for(plan, fleet), [ap.name for ap in plan.aircraft],
+                                        f"{plan.scenario.name}: relief schedule, {doc['relief']['airframes']} airframes")
 
     def build(tmp: Path) -> None:
         for name, text in texts.items():
             atomic_write_text(tmp / name, text)
-        atomic_write_bytes(tmp / "plan.png", png)
+        for name, png in pngs.items():
+            atomic_write_bytes(tmp / name, png)
 
     atomic_replace_dir(out_dir, build)
-    return [out_dir / n for n in [*texts, "plan.png"]]
+    return [out_dir / n for n in [*texts, *pngs]]
 
 
 

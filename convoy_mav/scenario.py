@@ -11,14 +11,15 @@ with the dotted key, the bad value and what was expected. No planning decisions 
                SITL at 684 m flew AIRSPEED_CRUISE 22 m/s, an EAS, as about 23.5 m/s TAS),
                max_bank_deg and/or turn_radius_m, altitude_m (above ground),
                autopilot = "ardupilot" | "px4", sysids, tracking_margin_m,
-               min_airspeed_mps, max_airspeed_mps, takeoff
+               min_airspeed_mps, max_airspeed_mps, takeoff, endurance_s (one battery)
     [wind]     speed_mps, from_deg (compass, where the wind blows from)          (optional)
     [plan]     layout, direction, min_separation_m, handoff_margin_s, layer_spacing_m,
                center_bearing_deg, flown_radius_error_m = [min, max],
-               min_vertical_separation_m, altitude_tolerance_m                (optional)
+               min_vertical_separation_m, altitude_tolerance_m, watch_s       (optional)
     [launch]   lat_deg, lon_deg, alt_amsl_m (take-off / home; default the convoy),
                heading_deg (compass launch heading of every aircraft; default: one the plan
-               picks and states), interval_s (the crew's launch cadence)  (optional)
+               picks and states), interval_s (the crew's launch cadence),
+               turnaround_s (landed -> ready again)                            (optional)
 """
 
 from __future__ import annotations
@@ -83,6 +84,7 @@ class AircraftSpec:
     min_airspeed_mps: float | None
     max_airspeed_mps: float | None
     takeoff: bool
+    endurance_s: float | None = None   # take-off to landing on one battery, reserve included
 
 
 @dataclass(frozen=True)
@@ -106,6 +108,7 @@ class PlanSpec:
     # min_vertical_separation_m + 2x this apart, so two aircraft each this far off still keep the
     # minimum (ArduPlane SITL held two layers 26.4 m apart for a commanded 30 m in 6.5 m/s wind)
     altitude_tolerance_m: float = 5.0
+    watch_s: float | None = None   # how long the convoy must be watched (with aircraft.endurance_s: reliefs)
 
 
 @dataclass(frozen=True)
@@ -141,6 +144,7 @@ class LaunchSpec:
                                        # catapult); None: the plan picks one runway heading and says so
     interval_s: float = 0.0      # the crew's launch cadence: aircraft k takes off k * interval_s
                                  # after the first (0: all at T0, the lab's common start)
+    turnaround_s: float = 600.0  # landed -> battery swapped -> ready to launch again
 
 
 @dataclass(frozen=True)
@@ -177,12 +181,13 @@ _SCHEMA = {
     "convoy": {"lat_deg", "lon_deg", "ground_alt_m"},
     "sensor": {"radius_m", "fov_deg"},
     "aircraft": {"count", "airspeed_mps", "max_bank_deg", "turn_radius_m", "altitude_m", "autopilot",
-                 "sysids", "tracking_margin_m", "min_airspeed_mps", "max_airspeed_mps", "takeoff"},
+                 "sysids", "tracking_margin_m", "min_airspeed_mps", "max_airspeed_mps", "takeoff",
+                 "endurance_s"},
     "wind": {"speed_mps", "from_deg"},
     "plan": {"layout", "direction", "min_separation_m", "handoff_margin_s", "layer_spacing_m",
              "center_bearing_deg", "flown_radius_error_m", "min_vertical_separation_m",
-             "altitude_tolerance_m"},
-    "launch": {"lat_deg", "lon_deg", "alt_amsl_m", "heading_deg", "interval_s"},
+             "altitude_tolerance_m", "watch_s"},
+    "launch": {"lat_deg", "lon_deg", "alt_amsl_m", "heading_deg", "interval_s", "turnaround_s"},
     "autopilot": {"navl1_lim_bank_deg", "navl1_period_s", "compensate_radius", "radius_uncertainty_m",
                   "speed_uncertainty", "sitl_pitot", "sitl_earth", "roll_limit_deg",
                   "roll_time_constant_s"},
@@ -344,7 +349,9 @@ def parse_scenario(data: dict, source: str = "<dict>") -> Scenario:
                             la.number("heading_deg", None, lo=0, hi=360, hi_open=True,
                                       what=" (compass degrees the aircraft are launched on, 0 to <360)"),
                             la.number("interval_s", 0.0, lo=0, hi=3600,
-                                      what=" (seconds between one take-off and the next)"))
+                                      what=" (seconds between one take-off and the next)"),
+                            la.number("turnaround_s", 600.0, lo=0, hi=86400,
+                                      what=" (seconds from landing to ready to launch again)"))
     else:
         launch = LaunchSpec(lat, lon, ground, False)
 
@@ -378,8 +385,9 @@ def parse_scenario(data: dict, source: str = "<dict>") -> Scenario:
     if vmax is not None and vmax < airspeed:
         raise ScenarioError("aircraft.max_airspeed_mps", f"{_fmt(vmax)} is below airspeed_mps {_fmt(airspeed)}; expected max >= airspeed")
     takeoff = ac.boolean("takeoff", True)
+    endurance = ac.number("endurance_s", None, lo=60, hi=86400, what=" (seconds, take-off to landing)")
     aircraft = AircraftSpec(count, airspeed, bank, turn_r, altitude, autopilot, sysids, margin,
-                            vmin, vmax, takeoff)
+                            vmin, vmax, takeoff, endurance)
 
     se = _Section("sensor", data["sensor"])
     if se.has("radius_m") and se.has("fov_deg"):
@@ -422,6 +430,7 @@ def parse_scenario(data: dict, source: str = "<dict>") -> Scenario:
         flown_radius_error_m=err,
         min_vertical_separation_m=pl.number("min_vertical_separation_m", 30.0, lo=0, hi=1000, what=" (metres)"),
         altitude_tolerance_m=pl.number("altitude_tolerance_m", 5.0, lo=0, hi=100, what=" (metres)"),
+        watch_s=pl.number("watch_s", None, lo=0, hi=7 * 86400, lo_open=True, what=" (seconds)"),
     )
     au = _Section("autopilot", data.get("autopilot", {}))
     autopilot_spec = AutopilotSpec(

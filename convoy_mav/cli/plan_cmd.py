@@ -177,5 +177,11 @@ def run(args: argparse.Namespace) -> int:
             from convoy_mav.missions.separation import plan_separation
 
             print("\n".join(plan_separation(plan, fleet).summary_lines()))
+            from convoy_mav.missions.relief_brief import relief_for, relief_lines
+
+            rp = relief_for(plan, fleet)
+            if rp is not None:
+                print("\n".join(relief_lines(rp, [ap.name for ap in plan.aircraft], plan.scenario.plan.watch_s,
+                                             plan.scenario.aircraft.endurance_s)))
             print(f"wrote {args.out}")
     return 0
