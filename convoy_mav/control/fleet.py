@@ -121,6 +121,7 @@ class StartReport:
     retimed_entries: dict[str, tuple[float, float]] = field(default_factory=dict)
     # (t_s after T0, every aircraft then not flying its slot): each time one more was found
     missing: list[tuple[float, list[str]]] = field(default_factory=list)
+    lost: list[tuple[float, str, str]] = field(default_factory=list)   # (t_s, name, why)
 
     def status(self, name: str) -> AircraftStatus:
         return next(s for s in self.statuses if s.name == name)
@@ -624,6 +625,37 @@ class _Session:
                 out.add(a.name)
         return out
 
+    def lost(self, known: set[str]) -> dict[str, str]:
+        """Aircraft on their circle newly found lost, with why: silent (no position for
+        lost_after_s vehicle seconds, a quarter lap by default), out of the mission (a mode other
+        than AUTO: RTL, a failsafe, a pilot), or a battery below battery_reserve_pct (SYS_STATUS).
+        Nothing is sent to them: start only says so."""
+        from convoy_mav.link.start import ARDUPLANE_AUTO, PX4_AUTO_MISSION, mode_name
+
+        after = self.o.get("lost_after_s") or max(5.0, 0.25 * self.ft.lap_s)
+        reserve = float(self.o.get("battery_reserve_pct") or 0.0)
+        out: dict[str, str] = {}
+        for a in self.ft.aircraft:
+            s = self.st[a.name]
+            if a.name in known or s.error or not s.started or s.ahead_s is None:
+                continue                      # judged once it has flown its slot
+            link = self.links[a.name]
+            seen = link.latest_time(a.sysid, "GLOBAL_POSITION_INT")
+            rate = self.clocks[a.name].rate or 1.0
+            if seen is not None and (time.monotonic() - seen) * rate > after:
+                out[a.name] = f"no position for {(time.monotonic() - seen) * rate:.0f} s (its link, or the aircraft)"
+                continue
+            info = link.vehicles().get(a.sysid)
+            auto = ARDUPLANE_AUTO if a.autopilot == "ardupilot" else PX4_AUTO_MISSION
+            if info is not None and info.custom_mode != auto:
+                mode = mode_name(a.autopilot, info.custom_mode)
+                out[a.name] = f"left its mission: mode {mode}{'' if info.armed else ', disarmed'}"
+                continue
+            bat = link.latest(a.sysid, "SYS_STATUS", max_age_s=10.0)
+            if bat is not None and 0 <= bat.battery_remaining < reserve:
+                out[a.name] = f"battery {bat.battery_remaining} %, below the {reserve:g} % reserve"
+        return out
+
     def missing_line(self, newly: set[str], missing: set[str], crew: bool) -> str:
         """One line: who is not flying, and what the convoy gets without them (control.missing)."""
         from convoy_mav.control.missing import empty_slots
@@ -633,8 +665,13 @@ class _Session:
         e = empty_slots(float(plan.get("lap_s") or self.ft.lap_s), float(plan.get("dwell_s") or 0.0),
                         len(order), int(plan.get("n_required") or len(order)),
                         {i for i, a in enumerate(order) if a.name in missing})
-        why = ", ".join(f"{n} has not taken off by +{self.since_t0(n):.0f} s (its launch +{self.by_name[n].start_s:.0f} s)"
-                        if crew and not self.st[n].error else f"{n} refused" for n in sorted(newly))
+        def why_one(n: str) -> str:
+            if n in getattr(self, "lost_why", {}):
+                return f"{n} lost at +{self.since_t0(n):.0f} s: {self.lost_why[n]}"
+            if crew and not self.st[n].error:
+                return f"{n} has not taken off by +{self.since_t0(n):.0f} s (its launch +{self.by_name[n].start_s:.0f} s)"
+            return f"{n} refused"
+        why = ", ".join(why_one(n) for n in sorted(newly))
         return f"{why}: its slot stays empty; {e.sentence()}"
 
     # -- phase keeping ----------------------------------------------------------------------
@@ -756,7 +793,8 @@ def start_fleet(plan_dir: str | Path, connections: list[str], *, sysid_map: dict
                 discover_timeout_s: float = 5.0, timeouts: Timeouts = Timeouts(),
                 on_message: Callable | None = None, start_mode: str = "scheduled",
                 correct_circle: bool | None = None, tolerance: Tolerance = Tolerance(),
-                max_corrections: int = 4, release_by: str | None = None) -> StartReport:
+                max_corrections: int = 4, release_by: str | None = None,
+                lost_after_s: float | None = None, battery_reserve_pct: float = 25.0) -> StartReport:
     """Start each aircraft at its scheduled offset, measure and correct its circle, and monitor
     (and with keep_phase, keep) its phase; return what was measured.
 
@@ -798,7 +836,8 @@ def start_fleet(plan_dir: str | Path, connections: list[str], *, sysid_map: dict
     opts = {"time_scale": time_scale, "lap_s": None, "settle_s": settle_s, "stale_s": stale_s,
             "speed_interval_s": speed_interval_s, "speed_step_mps": speed_step_mps, "tolerance": tolerance,
             "max_corrections": max_corrections, "on_circle_tol": on_circle_tol, "deadband_s": deadband_s,
-            "phase_reference": phase_reference, "out": out, "release_by": release_by}
+            "phase_reference": phase_reference, "out": out, "release_by": release_by,
+            "lost_after_s": lost_after_s, "battery_reserve_pct": battery_reserve_pct}
     with GroundStation(connections, signing_key=signing_key, on_message=on_message) as gs:
         discovered = None
         if all(a.sysid is None for a in pm.aircraft) and not sysid_map:
@@ -914,7 +953,14 @@ def _monitor(ses: _Session, report: StartReport, stop: threading.Event, *, durat
                             print(("\r\033[K" if tty else "") + f"{s.name}: took off at "
                                   f"+{ses.since_t0(s.name):.0f} s; it is released by position into its slot",
                                   file=out, flush=True)
-            newly = ses.not_flying(crew, missing)
+            lost = ses.lost(missing)
+            if lost:
+                ses.lost_why = {**getattr(ses, "lost_why", {}), **lost}
+                for name, why in lost.items():
+                    st[name].error = f"lost: {why}"      # no more phase keeping or releases for it
+                    reported.add(name)
+                report.lost += [(ses.since_t0(n), n, why) for n, why in lost.items()]
+            newly = ses.not_flying(crew, missing) | set(lost)
             if newly:
                 missing |= newly
                 report.missing.append((min(ses.since_t0(n) for n in newly), sorted(missing)))

@@ -46,6 +46,15 @@ ARDUPLANE_MANUAL = 0
 ARDUPLANE_AUTO = 10
 START_MODES = ("scheduled", "common", "crew")   # crew: the ground crew arms and launches; start watches
 PX4_AUTO_MISSION = (4 << 16) | (4 << 24)     # main mode AUTO, sub mode MISSION
+
+
+def mode_name(autopilot: str, custom_mode: int) -> str:
+    """A HEARTBEAT custom_mode by the autopilot's name for it (pymavlink's tables)."""
+    from pymavlink import mavutil
+
+    if autopilot == "ardupilot":
+        return mavutil.mode_mapping_apm.get(custom_mode, f"custom mode {custom_mode}")
+    return mavutil.interpret_px4_mode(0, custom_mode)
 _TIME_MSGS = ("SYSTEM_TIME", "GLOBAL_POSITION_INT", "ATTITUDE", "LOCAL_POSITION_NED")
 
 
