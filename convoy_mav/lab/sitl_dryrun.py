@@ -23,12 +23,16 @@ from convoy_mav.lab.netns import enter_private_netns
 # every mission carries its way home behind one (missions.landing): a crew sets it, as here; 2: an
 # RTL goes straight to the landing sequence too (MAV_CMD_DO_LAND_START works with any value).
 RTL_AUTOLAND = 2.0
+# plane.parm's battery monitor (BATT_MONITOR 4) counts SITL's draw (50 A x throttle^2) against
+# ArduPilot's default 3300 mAh: empty in ~17 min at cruise, and `start` reports an aircraft under
+# its 25 % reserve as lost. The lab's flights are not battery tests: a battery for ~2 h
+BATT_CAPACITY_MAH = 25000.0
 
 
 def sitl_params_for(plan, extra: dict[str, float] | None = None) -> dict[str, float]:
     """SITL parameters that make the simulated world the scenario's (its wind) and the aircraft
-    what a crew sets up for these missions (RTL_AUTOLAND)."""
-    p: dict[str, float] = {"RTL_AUTOLAND": RTL_AUTOLAND}
+    what a crew sets up for these missions (RTL_AUTOLAND, a battery for the flight)."""
+    p: dict[str, float] = {"RTL_AUTOLAND": RTL_AUTOLAND, "BATT_CAPACITY": BATT_CAPACITY_MAH}
     w = plan.scenario.wind
     if w is not None and w.speed_mps > 0:
         p["SIM_WIND_SPD"] = float(w.speed_mps)

@@ -107,6 +107,13 @@ ARDUPILOT_DEFAULTS: dict[str, float] = {
     "SIM_TKOFF_SPEED_RATIO": 1.22,   # SITL's full-throttle climb-out reaches 26.5-27.4 m/s EAS for 22
     "SIM_WIND_T_ALT": 0.0,        # > 0: wind weaker below this height, as ArduPilot SITL's (its 60 m)
     "ALT_SLOPE_MIN": 15.0,        # m; smaller altitude changes between waypoints are not sloped
+    # the battery as ArduPilot SITL's plane draws it (SIM_Plane.cpp: V = SIM_BATT_VOLTAGE - 0.7 thr,
+    # I = V / SIM_BATT_VOLTAGE * 50 thr^2 A; AP_BattMonitor integrates I into consumed mAh)
+    "SIM_BATT_VOLTAGE": 12.6,
+    "BATT_CAPACITY": 0.0,         # mAh; 0: not known, SYS_STATUS says -1 % (ArduPilot's default is
+                                  # 3300, which SITL's draw empties in ~17 min: tests give their own)
+    "BATT_LOW_MAH": 0.0,          # remaining mAh that triggers the low failsafe (0: off)
+    "BATT_FS_LOW_ACT": 0.0,       # 0 none, 1 RTL, 2 Land (the mission's landing sequence, else RTL)
 }
 
 PX4_DEFAULTS: dict[str, float] = {
@@ -128,6 +135,15 @@ PX4_DEFAULTS: dict[str, float] = {
     "SIM_TURN_EFF": 0.94,
     "SIM_AIR_TEMP_C": 30.0,
     "SIM_ARSPD_ERR": 0.0,
+    # the same draw as the ArduPilot fake (PX4 SIH's is not modelled here); battery states from
+    # the remaining fraction (BAT_LOW_THR / BAT_CRIT_THR / BAT_EMERGEN_THR)
+    "SIM_BATT_VOLTAGE": 12.6,
+    "BAT1_CAPACITY": -1.0,        # mAh; -1: not known (PX4's default), SYS_STATUS says -1 %
+    "BAT_LOW_THR": 0.15,
+    "BAT_CRIT_THR": 0.07,
+    "BAT_EMERGEN_THR": 0.05,
+    "COM_LOW_BAT_ACT": 0.0,       # 0 warning, 2 land, 3 return at critical (commander_params.c);
+                                  # the fake returns (RTL) for 2 and 3 at critical
 }
 
 
@@ -681,8 +697,66 @@ class Aircraft:
                     # TECS's pace is ArduPlane SITL's (sitl_tests/fidelity); PX4 is not calibrated
                     tecs_paced=self._ap and self._nav.kind != "takeoff")
             self._ticks += 1
+            self._drain(TICK_S)
         ev, self._events = self._events, []
         return ev
+
+    # ------------------------------------------------------------------ battery
+    _consumed_mah = 0.0
+    _batt_fs = False
+
+    def _capacity_mah(self) -> float:
+        return float(self.params.get("BATT_CAPACITY" if self._ap else "BAT1_CAPACITY", 0.0) or 0.0)
+
+    @property
+    def battery_v(self) -> float:
+        return self.params.get("SIM_BATT_VOLTAGE", 12.6) - 0.7 * self.throttle_pct / 100.0
+
+    @property
+    def battery_a(self) -> float:
+        thr = self.throttle_pct / 100.0
+        v0 = self.params.get("SIM_BATT_VOLTAGE", 12.6)
+        return self.battery_v / v0 * 50.0 * thr * thr if v0 > 0 else 0.0
+
+    @property
+    def battery_consumed_mah(self) -> float:
+        return self._consumed_mah
+
+    @property
+    def battery_remaining_pct(self) -> int:
+        cap = self._capacity_mah()
+        if cap <= 0:
+            return -1
+        return max(0, min(100, int(round(100.0 * (1.0 - self._consumed_mah / cap)))))
+
+    def _drain(self, dt_s: float) -> None:
+        self._consumed_mah += self.battery_a * dt_s / 3.6
+        if self._batt_fs or not self._armed or not self._s.airborne:
+            return
+        cap = self._capacity_mah()
+        if cap <= 0:
+            return
+        left = cap - self._consumed_mah
+        if self._ap:
+            low = self.params.get("BATT_LOW_MAH", 0.0)
+            if low <= 0 or left >= low:
+                return
+            self._batt_fs = True
+            # AP_BattMonitor: "Battery 1 is low"; Plane::handle_battery_failsafe acts on FS_LOW_ACT
+            self._text(f"Battery 1 is low {self.battery_v:.2f}V used {self._consumed_mah:.0f} mAh", severity=2)
+            act = int(self.params.get("BATT_FS_LOW_ACT", 0.0))
+            if act == 2 and self.jump_to_landing_sequence() is not None:
+                return                    # Failsafe_Action_Land: AUTO at the landing sequence
+            if act in (1, 2):
+                self._set_mode("RTL", announce=True)
+            return
+        frac = left / cap
+        if frac > self.params.get("BAT_CRIT_THR", 0.07):
+            return
+        self._batt_fs = True
+        self._text("Critical battery level", severity=2)
+        if int(self.params.get("COM_LOW_BAT_ACT", 0.0)) in (2, 3):
+            self._set_mode("RTL", announce=True)
 
     # ------------------------------------------------------------------ internals
     _k_tas = 1.0

@@ -493,8 +493,10 @@ class Vehicle:
                                                    int(round(a.throttle_pct)), a.alt_amsl_m, a.climb_mps)
         if name == "SYS_STATUS":
             sensors = 0x0020_FC2F
-            return mavlink.MAVLink_sys_status_message(sensors, sensors, sensors, 150, 12600, 500, 90,
-                                                      0, 0, 0, 0, 0, 0, 0, 0, 0)
+            # battery as the fake draws it (aircraft._drain): mV, cA, percent (-1: no capacity set)
+            return mavlink.MAVLink_sys_status_message(sensors, sensors, sensors, 150,
+                                                      int(round(a.battery_v * 1000)), int(round(a.battery_a * 100)),
+                                                      a.battery_remaining_pct, 0, 0, 0, 0, 0, 0, 0, 0, 0)
         if name == "SYSTEM_TIME":
             return mavlink.MAVLink_system_time_message(int(self._unix_time() * 1e6), t_ms)
         if name == "GPS_RAW_INT" and self.booting:

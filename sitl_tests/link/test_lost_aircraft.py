@@ -66,3 +66,28 @@ def test_silent_link_and_rtl_are_found_within_a_lap(tmp_path):
     line = next(x for x in text.splitlines() if "lost at" in x)
     assert "its slot stays empty" in line and "of 3" in line, line
     assert rep.status("uav1").error == ""      # the one still on its slot is left alone
+
+
+@pytest.mark.timeout(150)
+@pytest.mark.parametrize("action", [1, 0])
+def test_a_low_battery_rtl_is_found_and_the_battery_reported(tmp_path, action):
+    # ArduPlane's low failsafe as the fake acts it: BATT_LOW_MAH left of BATT_CAPACITY, action 1
+    # (RTL). SITL's draw at cruise (~48 % throttle) is ~11 A, 3 mAh a vehicle second; the take-off
+    # at full throttle ~50 A: 600 mAh leave ~130-170 s of flight before 150 mAh are left
+    plan = make_start_plan_dir(tmp_path / "plan", n=2, autopilot="ardupilot")
+    params = {"BATT_CAPACITY": 600.0, "BATT_LOW_MAH": 150.0, "BATT_FS_LOW_ACT": float(action)}
+    with Fleet(count=2, autopilot="ardupilot", speedup=SPEEDUP, params=params) as fleet:
+        assert upload_fleet(plan, fleet.endpoints, progress=False).ok
+        out = io.StringIO()
+        rep = start_fleet(plan, fleet.endpoints, duration_s=260.0, out=out, correct_circle=False,
+                          battery_reserve_pct=10.0 if action else 30.0)
+        modes = [v.call(lambda x: (x.aircraft.mode, x.aircraft.battery_remaining_pct)) for v in fleet.vehicles]
+    lost = {name: (t, why) for t, name, why in rep.lost}
+    assert set(lost) == {"uav1", "uav2"}, (rep.lost, modes)
+    for name, (t, why) in lost.items():
+        if action:       # the failsafe (an RTL) is what start sees first: 25 % left, over a 10 % reserve
+            assert why == "left its mission: mode RTL", (name, why)
+        else:            # no failsafe action: the aircraft flies on, and the reserve says it
+            assert why.startswith("battery ") and why.endswith("below the 30 % reserve"), (name, why)
+            assert 15 <= int(why.split()[1]) < 30, why
+    assert all(m == ("RTL" if action else "AUTO") and 0 <= pct <= 30 for m, pct in modes), modes
