@@ -463,6 +463,14 @@ class _Session:
         from convoy_mav.control.release import fleet_offset_s
 
         offset = fleet_offset_s(self._holds, self._beat_offset)
+        # once aircraft fly the circle, the beat is where they are: the fleet's median timing
+        # error against the (re-timed) tracks, not the offset frozen at the first release, which
+        # the fleet leaves behind when the lap flown is not the plan's (the fake: 3 % short, a
+        # late aircraft released on the frozen beat joined 3.7 s off its slot, 39 m from the next)
+        now = {n: self.since_t0(n) for n in self.by_name if self.st[n].started and not self.st[n].error}
+        ref = self.fleet_ref.reference_s(now)
+        if ref is not None and self._beat_offset is not None:
+            offset = -ref
         step = hr.step(t_s, e, n, int(cur.seq) if cur is not None else None, offset_s=offset,
                        beat_s=self.tracks[name].lap_s, phase_of=lambda tp: self.slot_phase_s(name, tp))
         s.hold_phase_s = step.phase_error_s

@@ -84,15 +84,26 @@ class DryRunOptions:
         return self.keep_phase and self.start == "scheduled"
 
 
-def _window(plan_doc: dict, laps: float, settle_laps: float) -> tuple[float, float]:
+# laps a late aircraft may hold beyond the whole laps of its delay to phase onto its beat
+# (control.release: up to 4; ~1-3 on ArduPlane SITL and the fake)
+LATE_PHASING_LAPS = 3
+
+
+def _window(plan_doc: dict, laps: float, settle_laps: float,
+            late_s: dict[str, float] | None = None) -> tuple[float, float]:
     """Steady coverage window in plan time (s after T0): `settle_laps` laps after every aircraft
-    has made its first planned entry, for `laps` laps (laps the aircraft really fly)."""
-    firsts = [r["first_entry_s"] for r in plan_doc.get("schedule", []) if r.get("first_entry_s") is not None]
-    if not firsts:
+    has made its first planned entry, for `laps` laps (laps the aircraft really fly). An aircraft
+    launched late (`late_s`) is released by position whole laps later: its first entry is taken
+    that many laps, plus LATE_PHASING_LAPS, later, so the window is the fleet's once it has joined."""
+    rows = [r for r in plan_doc.get("schedule", []) if r.get("first_entry_s") is not None]
+    if not rows:
         raise PlanError("plan.json: no first_entry_s in the schedule; cannot place the coverage window")
     from convoy_mav.dryrun.report import flown_lap_s
 
     lap = flown_lap_s(plan_doc)
+    late_s = late_s or {}
+    firsts = [r["first_entry_s"] + ((math.ceil(late_s[r["name"]] / lap) + LATE_PHASING_LAPS) * lap
+                                    if late_s.get(r.get("name"), 0) > 0 else 0.0) for r in rows]
     t_from = max(firsts) + settle_laps * lap
     return t_from, t_from + laps * lap
 
@@ -211,7 +222,7 @@ def _fly(tmp: Path, plan_dir: Path, plan_doc: dict, options: DryRunOptions, *, l
     from convoy_mav.sim.fleet import Fleet
 
     autopilot, sysids = _fleet_shape(plan_doc)
-    window = _window(plan_doc, options.laps, options.settle_laps)
+    window = _window(plan_doc, options.laps, options.settle_laps, options.late_s)
     where = f"{len(options.connect)} vehicle connection(s)" if options.connect else \
         f"a fake fleet at {options.speedup:g}x"
     log(f"dry run: {len(sysids)} x {autopilot}, R {plan_doc['turn_radius_m']:.1f} m, "
@@ -283,7 +294,7 @@ def _fly_on(tmp: Path, plan_dir: Path, plan_doc: dict, endpoints: list[str], win
                 log(f"  {d}")
             replan(plan_dir, facts, stands if stood else None)
             plan_doc, _m = read_plan_dir(plan_dir)
-            window = _window(plan_doc, options.laps, options.settle_laps)
+            window = _window(plan_doc, options.laps, options.settle_laps, options.late_s)
             t_from, t_to = window
             if plan_doc.get("convoy_ground_from") == GROUND_VEHICLES:
                 log(f"  convoy ground {float(plan_doc['convoy_alt_amsl_m']):.1f} m AMSL "
