@@ -40,6 +40,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="release timing: let each aircraft leave its hold as it passes its exit point on "
                    "the lap that makes its slot, its hold airspeed phasing it onto that beat (default), or "
                    "at its release time wherever it is on the hold (clock; the default for a plan without a crew brief)")
+    p.add_argument("--battery-reserve", type=float, default=25.0, metavar="PCT",
+                   help="report an aircraft on its slot whose SYS_STATUS battery is below this as lost "
+                        "(percent; default 25; 0: never)")
+    p.add_argument("--lost-after", type=float, default=None, metavar="S",
+                   help="report an aircraft on its slot silent this long (vehicle seconds) as lost "
+                        "(default: a quarter lap, at least 5 s)")
     p.add_argument("--no-correct", action="store_true",
                    help="measure each flown circle but never rewrite a loiter item in flight (default: "
                         "correct a circle off the plan by more than 3 m in radius or 5 m in centre)")
@@ -72,12 +78,17 @@ def run(args: argparse.Namespace) -> int:
         raise LinkError(f"--duration {args.duration:g}: expected > 0 s")
     if args.time_scale is not None and args.time_scale <= 0:
         raise LinkError(f"--time-scale {args.time_scale:g}: expected > 0")
+    if not 0 <= args.battery_reserve <= 100:
+        raise LinkError(f"--battery-reserve {args.battery_reserve:g}: expected 0-100 (percent)")
+    if args.lost_after is not None and args.lost_after <= 0:
+        raise LinkError(f"--lost-after {args.lost_after:g}: expected > 0 s")
     key = parse_signing_key(args.signing_key) if args.signing_key is not None else None
     report = start_fleet(args.plan_dir, args.connect, sysid_map=parse_map(args.map), signing_key=key,
                          duration_s=args.duration, keep_phase=args.keep_phase, time_scale=args.time_scale,
                          phase_reference=args.phase_reference, delays_s=_delays(args.delay),
                          correct_circle=not args.no_correct, release_by=args.release,
-                         start_mode="crew" if args.crew else "scheduled")
+                         start_mode="crew" if args.crew else "scheduled",
+                         battery_reserve_pct=args.battery_reserve, lost_after_s=args.lost_after)
     for st in report.statuses:
         if st.release_t_s is not None:
             print(f"{st.name}: released at T0+{st.release_t_s:.1f} s by position, {st.release_phase_s:+.2f} s "

@@ -121,6 +121,10 @@ def test_start_cli_refuses_dialect_mismatch_and_bad_args(tmp_path, capsys):
         assert all(v.call(lambda x: x.aircraft.armed) is False for v in fleet.vehicles)
         assert main(["start", str(plan), "--connect", fleet.endpoints[0], "--delay", "uav9=3"]) == 2
         assert "--delay uav9: not an aircraft of the plan" in capsys.readouterr().err
+        assert main(["start", str(plan), "--connect", fleet.endpoints[0], "--battery-reserve", "120"]) == 2
+        assert capsys.readouterr().err.strip() == "convoy-mav start: error: --battery-reserve 120: expected 0-100 (percent)"
+        assert main(["start", str(plan), "--connect", fleet.endpoints[0], "--lost-after", "0"]) == 2
+        assert capsys.readouterr().err.strip() == "convoy-mav start: error: --lost-after 0: expected > 0 s"
 
 
 @pytest.mark.timeout(60)
