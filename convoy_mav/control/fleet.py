@@ -942,6 +942,7 @@ def _monitor(ses: _Session, report: StartReport, stop: threading.Event, *, durat
     last_print = -1e9
     reported: set[str] = set()
     missing: set[str] = set()          # not flying its slot: never launched, or refused
+    last_look = -1e9
     try:
         while not stop.is_set():
             # a vehicle that refused: its reason once, on its own line, and no more attempts for it
@@ -961,14 +962,18 @@ def _monitor(ses: _Session, report: StartReport, stop: threading.Event, *, durat
                             print(("\r\033[K" if tty else "") + f"{s.name}: took off at "
                                   f"+{ses.since_t0(s.name):.0f} s; it is released by position into its slot",
                                   file=out, flush=True)
-            lost = ses.lost(missing)
+            # who is lost or missing: looked at 4 times a wall second, not every 20 ms pass
+            look = time.monotonic() - last_look >= 0.25
+            if look:
+                last_look = time.monotonic()
+            lost = ses.lost(missing) if look else {}
             if lost:
                 ses.lost_why = {**getattr(ses, "lost_why", {}), **lost}
                 for name, why in lost.items():
                     st[name].error = f"lost: {why}"      # no more phase keeping or releases for it
                     reported.add(name)
                 report.lost += [(ses.since_t0(n), n, why) for n, why in lost.items()]
-            newly = ses.not_flying(crew, missing) | set(lost)
+            newly = (ses.not_flying(crew, missing) | set(lost)) if look else set()
             if newly:
                 missing |= newly
                 report.missing.append((min(ses.since_t0(n) for n in newly), sorted(missing)))

@@ -498,6 +498,16 @@ def build_fleet(plan, opts: tl.Options | None = None) -> Fleet:
         warnings.append(f"all {len(flights)} aircraft leave one launch point at T0; separation is not "
                         f"judged within {clear:.0f} m of it: give the crew's launch cadence "
                         f"([launch] interval_s) to launch them one at a time")
+    down = [(ap.name, f.transit_alt_m - f.circle_alt_m) for ap, f in zip(plan.aircraft, flights)
+            if ap.autopilot == "px4" and f.transit_alt_m - f.circle_alt_m > 10.0]
+    if down and launch_interval_s(plan) > 0:
+        # PX4 SIH, lab README: the release legs were flown 17-36 s slower than planned, two
+        # aircraft 1.7 m apart; the timeline does not yet model PX4's descent on the leg
+        worst = max(down, key=lambda d: d[1])
+        warnings.append(f"PX4 crew launch: {len(down)} aircraft descend on the leg from their hold to the "
+                        f"circle (up to {worst[1]:.0f} m, {worst[0]}); PX4 descends at about 2 m/s and takes "
+                        f"the join only at its altitude, later than planned (PX4 SIH: joined 15-36 s late, two "
+                        f"aircraft 1.7 m apart): not yet safe to fly, see convoy_mav/lab/README.md")
     if abs(lap_f - plan.lap_s) > 0.01 * plan.lap_s:
         f0 = flights[0]
         warnings.append(f"flown lap {lap_f:.2f} s (true airspeed {f0.airspeed_mps:.1f} m/s, {plan.aircraft[0].autopilot} "

@@ -730,11 +730,11 @@ class Aircraft:
         return max(0, min(100, int(round(100.0 * (1.0 - self._consumed_mah / cap)))))
 
     def _drain(self, dt_s: float) -> None:
-        self._consumed_mah += self.battery_a * dt_s / 3.6
-        if self._batt_fs or not self._armed or not self._s.airborne:
-            return
         cap = self._capacity_mah()
-        if cap <= 0:
+        if cap <= 0 or not self._armed:
+            return                        # no capacity set (the default): nothing to count, no cost per tick
+        self._consumed_mah += self.battery_a * dt_s / 3.6
+        if self._batt_fs or not self._s.airborne:
             return
         left = cap - self._consumed_mah
         if self._ap:
