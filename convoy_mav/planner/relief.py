@@ -120,8 +120,9 @@ def relief_plan(*, slots: int, endurance_s: float, watch_s: float, turnaround_s:
             if excess <= 1e-9:
                 break
             want = launch - excess
-        if launch < cur.on_slot_s:
-            # the runway is too busy: reliefs pushed earlier and earlier would shorten every sortie
+        if launch <= cur.launch_s + 1e-9:
+            # the runway is too busy: a relief pushed back past the launch of the sortie it relieves
+            # would shorten every sortie after it
             raise ReliefError(f"launch.interval_s: {launch_interval_s:g} s between take-offs leaves no room on the "
                               f"runway to relieve {slots} slots every {on_max:.0f} s on station (each relief is a "
                               f"take-off and a landing, half an interval from any other)")
