@@ -58,6 +58,7 @@ RECOGNISE_ARC_RAD = 0.25 * math.pi
 # crew start: an aircraft not armed this long (at least one launch interval) after its planned
 # launch is reported as not flying its slot, with what the convoy gets without it (seconds)
 LAUNCH_GRACE_S = 30.0
+LOST_WALL_S = 3.0          # seconds of our own clock an aircraft must be silent to be lost
 
 
 @dataclass(frozen=True)
@@ -650,7 +651,9 @@ class _Session:
             link = self.links[a.name]
             seen = link.latest_time(a.sysid, "GLOBAL_POSITION_INT")
             rate = self.clocks[a.name].rate or 1.0
-            if seen is not None and (time.monotonic() - seen) * rate > after:
+            # silent this many vehicle seconds and at least LOST_WALL_S of ours: a fleet sped up
+            # 20x on a busy host can go 0.5 s without a word (the README's worked example in CI)
+            if seen is not None and (time.monotonic() - seen) * rate > after and time.monotonic() - seen > LOST_WALL_S:
                 out[a.name] = f"no position for {(time.monotonic() - seen) * rate:.0f} s (its link, or the aircraft)"
                 continue
             info = link.vehicles().get(a.sysid)
