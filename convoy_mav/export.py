@@ -126,7 +126,7 @@ def crew_lines(crew: dict) -> list[str]:
 
 
 def plan_document(plan, fleet: Fleet, missions: dict[str, list[MissionItem]], seqs: dict[str, dict],
-                  timing: str, files: dict[str, dict]) -> dict:
+                  timing: str, files: dict[str, dict], relief=None) -> dict:
     """plan.json: plan.to_dict() plus each aircraft's files, timeline, staging, and the schedule."""
     doc = plan.to_dict()
     sched = schedule(fleet, seqs)
@@ -153,10 +153,9 @@ def plan_document(plan, fleet: Fleet, missions: dict[str, list[MissionItem]], se
     doc["separation"] = plan_separation(plan, fleet).as_dict()
     doc["schedule"] = sched
     doc["crew"] = crew_brief(plan, fleet)
-    from convoy_mav.missions.relief_brief import relief_doc, relief_for
-    rp = relief_for(plan, fleet)         # a watch longer than a battery: who relieves whom
-    if rp is not None:
-        doc["relief"] = relief_doc(rp, [ap.name for ap in plan.aircraft])
+    if relief is not None:               # a watch longer than a battery: who relieves whom
+        from convoy_mav.missions.relief_brief import relief_doc
+        doc["relief"] = relief_doc(relief, [ap.name for ap in plan.aircraft])
     for ac, ap, f in zip(doc["aircraft"], plan.aircraft, fleet.flights):
         sc_lat, sc_lon = _ll(plan, *f.staging_center)
         sk_lat, sk_lon = _ll(plan, *f.staging_command_center)
@@ -280,16 +279,18 @@ def write_plan_dir(plan, out_dir: Path, *, timing: str | None = None, opts=None,
         texts[files[ap.name]["qgc_plan"]] = qgc_plan.dumps(
             items, autopilot=ap.autopilot, home=(plan.launch_lat_deg, plan.launch_lon_deg, plan.launch_alt_amsl_m),
             cruise_speed_mps=ap.airspeed_mps)
-    doc = plan_document(plan, fleet, missions, seqs, timing, files)
+    from convoy_mav.missions.relief_brief import relief_for
+    rp = relief_for(plan, fleet)         # once: plan.json `relief` and relief.png
+    doc = plan_document(plan, fleet, missions, seqs, timing, files, relief=rp)
     texts["plan.json"] = json.dumps(doc, indent=2, allow_nan=False) + "\n"
     feats = map_features(plan, fleet)
     texts["plan.geojson"] = geojson.dumps(feats, name=plan.scenario.name)
     texts["plan.kml"] = kml.dumps(feats, name=f"convoy-mav {plan.scenario.name}")
     pngs = {"plan.png": render_png(plan, fleet)}
-    if "relief" in doc:
-        from convoy_mav.missions.relief_brief import relief_for, relief_png
-        pngs["relief.png"] = relief_png(relief_for(plan, fleet), [ap.name for ap in plan.aircraft],
-                                        f"{plan.scenario.name}: relief schedule, {doc['relief']['airframes']} airframes")
+    if rp is not None:
+        from convoy_mav.missions.relief_brief import relief_png
+        pngs["relief.png"] = relief_png(rp, [ap.name for ap in plan.aircraft],
+                                        f"{plan.scenario.name}: relief schedule, {rp.airframes} airframes")
 
     def build(tmp: Path) -> None:
         for name, text in texts.items():

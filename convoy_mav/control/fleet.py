@@ -293,6 +293,7 @@ class _Session:
         self.speeds = {a.name: SpeedCommander(a, opts["speed_interval_s"], opts["speed_step_mps"])
                        for a in ft.aircraft}
         self.last_pos_t: dict[str, int] = {}
+        self.lost_why: dict[str, str] = {}      # aircraft found lost (lost()), and why
 
     # -- connection -------------------------------------------------------------------------
     def wait_clocks(self, position_rate_hz: float, timeouts: Timeouts, discover_timeout_s: float) -> None:
@@ -653,8 +654,9 @@ class _Session:
             rate = self.clocks[a.name].rate or 1.0
             # silent this many vehicle seconds and at least LOST_WALL_S of ours: a fleet sped up
             # 20x on a busy host can go 0.5 s without a word (the README's worked example in CI)
-            if seen is not None and (time.monotonic() - seen) * rate > after and time.monotonic() - seen > LOST_WALL_S:
-                out[a.name] = f"no position for {(time.monotonic() - seen) * rate:.0f} s (its link, or the aircraft)"
+            silent = None if seen is None else time.monotonic() - seen
+            if silent is not None and silent * rate > after and silent > LOST_WALL_S:
+                out[a.name] = f"no position for {silent * rate:.0f} s (its link, or the aircraft)"
                 continue
             info = link.vehicles().get(a.sysid)
             auto = ARDUPLANE_AUTO if a.autopilot == "ardupilot" else PX4_AUTO_MISSION
@@ -677,7 +679,7 @@ class _Session:
                         len(order), int(plan.get("n_required") or len(order)),
                         {i for i, a in enumerate(order) if a.name in missing})
         def why_one(n: str) -> str:
-            if n in getattr(self, "lost_why", {}):
+            if n in self.lost_why:
                 return f"{n} lost at +{self.since_t0(n):.0f} s: {self.lost_why[n]}"
             if crew and not self.st[n].error:
                 return f"{n} has not taken off by +{self.since_t0(n):.0f} s (its launch +{self.by_name[n].start_s:.0f} s)"
@@ -971,7 +973,7 @@ def _monitor(ses: _Session, report: StartReport, stop: threading.Event, *, durat
                 last_look = time.monotonic()
             lost = ses.lost(missing) if look else {}
             if lost:
-                ses.lost_why = {**getattr(ses, "lost_why", {}), **lost}
+                ses.lost_why.update(lost)
                 for name, why in lost.items():
                     st[name].error = f"lost: {why}"      # no more phase keeping or releases for it
                     reported.add(name)
