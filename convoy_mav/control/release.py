@@ -93,6 +93,11 @@ class Step:
     target_s: float | None          # the beat (planned pass of E) it is aimed at
 
 
+# how long after passing E a hold may still be let go (s): ~11 degrees of a 33 s lap, where
+# leaving changes the leg to the join by a fraction of a second (timeline.EXIT_WINDOW_RAD)
+MISSED_PASS_MAX_S = 1.0
+
+
 class HoldRelease:
     """Phases one holding aircraft onto its beat and decides its release (see the module)."""
 
@@ -141,6 +146,7 @@ class HoldRelease:
             self._arc = 0.0
             return Step(None, False, None, None)
         theta = math.atan2(n_m - h.center_n_m, e_m - h.center_e_m)
+        prev_togo = None if self._prev is None else (h.direction * (self._theta_e - self._prev[1])) % TWO_PI
         if self._prev is not None and t_s > self._prev[0]:
             # how often it is looked at (a sped-up fleet is sampled coarsely in vehicle time)
             gap = t_s - self._prev[0]
@@ -180,6 +186,19 @@ class HoldRelease:
             elif self._last_pass is None or t_pass - self._last_pass > 0.5 * h.lap_s:
                 self.extra += 1          # this pass misses the beat: another lap of phasing
             self._last_pass = t_pass
+        elif prev_togo is not None and togo > prev_togo + 1e-9 and prev_togo < math.pi:
+            # E was passed since the last look and no look came within the window before it (a
+            # ground loop stalled: 0.1 s of wall is 2.5 s of a fleet sped up 25x): leaving now,
+            # `past` late, is still on the beat if that pass was; else it costs a whole lap
+            past = h.lap_s - h.time_to_go_s(theta, togo)
+            t_missed = t_s - past
+            if past <= MISSED_PASS_MAX_S and t_missed >= h.release_s + offset_s - self.release_tolerance_s:
+                ph = wrap(wrap(phase_of(t_missed) if phase_of is not None else t_missed - h.release_s, beat)
+                          - offset_s, beat)
+                release = abs(ph + past) <= self.release_tolerance_s
+                if not release and (self._last_pass is None or t_missed - self._last_pass > 0.5 * h.lap_s):
+                    self.extra += 1
+                    self._last_pass = t_missed
         if release:
             self.released = True
             return Step(None, True, phase, target)

@@ -85,6 +85,48 @@ def test_coarse_looks_still_make_the_first_beat(dt):
     assert abs(t_pass - h.release_s) <= 0.5, (t_rel, t_pass)
 
 
+@pytest.mark.parametrize("blind", [(-0.7, 0.3), (-1.0, 0.3), (-0.6, 0.1)])
+def test_a_ground_stall_over_the_exit_does_not_cost_a_lap(blind):
+    """No look from `blind[0]` to `blind[1]` s about the pass of E (a ground loop stalled: CI,
+    0.1 s of wall at 25x): an aircraft on its beat goes at the first look after E, within the
+    release tolerance, not a hold lap later (it joined 100 s late and the window caught it
+    still phasing; CI 2026-12-20)."""
+    h = _hold()
+    hr = HoldRelease(h)
+    theta_e = math.atan2(h.exit_n_m - h.center_n_m, h.exit_e_m - h.center_e_m)
+    t, th = h.release_s - 2 * LAP - 0.3 * R / V, theta_e - 0.3     # its passes of E on the beat
+    while t < h.release_s + 2 * LAP:
+        seen = not (h.release_s + blind[0] < t < h.release_s + blind[1])
+        if seen:
+            e, n = h.center_e_m + R * math.cos(th), h.center_n_m + R * math.sin(th)
+            step = hr.step(t, e, n, h.staging_seq)
+            if step.release:
+                break
+        th += h.direction * V / R * 0.2
+        t += 0.2
+    else:
+        raise AssertionError("not released on its first beat")
+    assert h.release_s <= t <= h.release_s + blind[1] + 0.25, t      # the first look after E
+    assert hr.extra == 0
+
+
+def test_a_pass_missed_by_more_than_the_tolerance_waits_a_lap():
+    h = _hold()
+    hr = HoldRelease(h)
+    theta_e = math.atan2(h.exit_n_m - h.center_n_m, h.exit_e_m - h.center_e_m)
+    t, th = h.release_s - 2 * LAP - 0.3 * R / V, theta_e - 0.3
+    released_at = None
+    while t < h.release_s + 2 * LAP:
+        if not (h.release_s - 0.8 < t < h.release_s + 0.8):     # blind until 0.8 s past E
+            e, n = h.center_e_m + R * math.cos(th), h.center_n_m + R * math.sin(th)
+            if hr.step(t, e, n, h.staging_seq).release:
+                released_at = t
+                break
+        th += h.direction * V / R * 0.2
+        t += 0.2
+    assert released_at is not None and released_at > h.release_s + LAP - 1.0, released_at
+
+
 def _wind_hold(we: float, wn: float, direction: int = 1, release_s: float = 300.0) -> Hold:
     """A hold flown at V through the air in wind (we, wn) m/s: its lap from the groundspeed."""
     h0 = Hold(name="uav3", center_e_m=-800.0, center_n_m=400.0, radius_m=R, direction=direction, lap_s=LAP,

@@ -100,9 +100,11 @@ def test_airborne_holds_through_a_low_fast_landing_and_not_a_roll():
 
 def test_fake_fleet_dry_run_reports_separation_per_phase(tmp_path, default_common):
     # the default launched all at T0: its holds left on the plan's clock, so the fake flies the
-    # plan's timeline (a crew launch's holds are released by position, passes off that timeline)
+    # plan's timeline (a crew launch's holds are released by position, passes off that timeline).
+    # At 10x: a clock release sent 0.1 s of wall late under a full CI host is 1 vehicle s, not
+    # 2.5 (at 25x one joined 21 m off the plan's closest approach, CI 2026-12-20)
     out = tmp_path / "default"
-    rc = main(["dryrun", str(default_common), "--out", str(out), "--speedup", "25", "--laps", "1",
+    rc = main(["dryrun", str(default_common), "--out", str(out), "--speedup", "10", "--laps", "1",
                "--settle-laps", "0", "--no-land"])
     rep = json.loads((out / "report.json").read_text())
     plan = json.loads((out / "plan" / "plan.json").read_text())
