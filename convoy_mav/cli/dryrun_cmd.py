@@ -32,6 +32,20 @@ def _late(text: str) -> tuple[str, float]:
         raise argparse.ArgumentTypeError(f"--late {text!r}: expected NAME=SECONDS, e.g. uav2=10") from None
 
 
+def _lose(text: str) -> tuple[str, float]:
+    name, sep, sec = text.partition("=")
+    try:
+        if not sep or not name:
+            raise ValueError
+        t = float(sec)
+        if not (t > 0 and t < 1e6):
+            raise ValueError
+        return name, t
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--lose {text!r}: expected NAME=SECONDS after T0 (> 0), "
+                                         f"e.g. uav3=400") from None
+
+
 def _sim_param(text: str) -> tuple[str, float]:
     name, sep, val = text.partition("=")
     try:
@@ -65,6 +79,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-keep-phase", action="store_true", help="do not correct phase drift with airspeed")
     p.add_argument("--late", type=_late, action="append", default=[], metavar="NAME=SECONDS",
                    help="start this aircraft late (rehearse a late start); repeatable")
+    p.add_argument("--lose", type=_lose, action="append", default=[], metavar="NAME=SECONDS",
+                   help="fake fleet: this aircraft goes silent for good SECONDS after T0 (taken out of the "
+                   "sky); start finds it lost and re-spaces the others; repeatable")
     p.add_argument("--connect", action="append", default=[], metavar="URL",
                    help="fly vehicles you run instead of fake ones (repeat per vehicle or link; e.g. "
                    "tcp:127.0.0.1:5760 for ArduPilot SITL, udpin:127.0.0.1:14550 for PX4 SITL); they are "
@@ -105,7 +122,7 @@ def run(args: argparse.Namespace) -> int:
         args.timing = _default_timing(scenario, args.start)
     opts = DryRunOptions(speedup=args.speedup, laps=args.laps, settle_laps=args.settle_laps, loss=args.loss, duplicate=args.duplicate,
                          reorder=args.reorder, backend=args.backend, keep_phase=not args.no_keep_phase,
-                         timing=args.timing, seed=args.seed, late_s=dict(args.late),
+                         timing=args.timing, seed=args.seed, late_s=dict(args.late), lose_s=dict(args.lose),
                          connect=tuple(args.connect), start=args.start, ready_timeout_s=args.ready_timeout,
                          sim_params=dict(args.sim_param), land=not args.no_land)
     quiet = args.json

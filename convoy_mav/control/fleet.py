@@ -37,6 +37,7 @@ from convoy_mav.control.correct import (Correction, RadiusRelation, Tolerance, a
                                         corrected_item, decide, rewrite_upload)
 from convoy_mav.control.phase import (FleetReference, SpeedCommander, fleet_lap_s, flown_angle,
                                       phase_speed_mps, reslot, slot_ahead_s)
+from convoy_mav.control.phase import respace as even_shifts
 from convoy_mav.control.schedule import AircraftTiming, FleetTiming, Track, timing_from_plan
 from convoy_mav.errors import ConvoyMavError, LinkError
 from convoy_mav.geo import distance_m, geodetic2enu
@@ -58,7 +59,8 @@ RECOGNISE_ARC_RAD = 0.25 * math.pi
 # crew start: an aircraft not armed this long (at least one launch interval) after its planned
 # launch is reported as not flying its slot, with what the convoy gets without it (seconds)
 LAUNCH_GRACE_S = 30.0
-LOST_WALL_S = 3.0          # seconds of our own clock an aircraft must be silent to be lost
+LOST_WALL_S = 1.5          # seconds of our own clock an aircraft must be silent to be lost: three times the
+                           # longest stall seen in CI (0.45 s); 1.5 s is a quarter lap of vehicle time at 5x
 
 
 @dataclass(frozen=True)
@@ -123,6 +125,8 @@ class StartReport:
     # (t_s after T0, every aircraft then not flying its slot): each time one more was found
     missing: list[tuple[float, list[str]]] = field(default_factory=list)
     lost: list[tuple[float, str, str]] = field(default_factory=list)   # (t_s, name, why)
+    # (t_s, the aircraft still flying, slot -> s later than planned): each re-spacing ({}: the plan's)
+    respaced: list[tuple[float, list[str], dict[str, float]]] = field(default_factory=list)
 
     def status(self, name: str) -> AircraftStatus:
         return next(s for s in self.statuses if s.name == name)
@@ -294,6 +298,7 @@ class _Session:
                        for a in ft.aircraft}
         self.last_pos_t: dict[str, int] = {}
         self.lost_why: dict[str, str] = {}      # aircraft found lost (lost()), and why
+        self.shift_s: dict[str, float] = {}     # slot -> s later than planned (respace())
 
     # -- connection -------------------------------------------------------------------------
     def wait_clocks(self, position_rate_hz: float, timeouts: Timeouts, discover_timeout_s: float) -> None:
@@ -687,13 +692,49 @@ class _Session:
         why = ", ".join(why_one(n) for n in sorted(newly))
         return f"{why}: its slot stays empty; {e.sentence()}"
 
+    def shared_circle(self) -> bool:
+        return len({(a.center_lat_deg, a.center_lon_deg, a.radius_m, a.direction) for a in self.ft.aircraft}) == 1
+
+    def respace(self, flying: list[str], unseen: list[str] = ()) -> dict[str, float] | str:
+        """Space the slots the `flying` aircraft keep evenly again round the shared circle
+        (phase.respace; all planned aircraft flying: the plan's slots). Returns the shifts (s,
+        + later) phase keeping now steers to, or why it does not: an `unseen` aircraft (lost
+        silent: it may still fly its slot) would be nearer a moved slot than the minimum
+        separation."""
+        if not self.shared_circle() or len(flying) < 2:
+            self.shift_s = {}
+            return {}
+        slot_of = getattr(self, "slot_of", {})
+        kept = [slot_of.get(n, n) for n in flying]
+        if len(kept) == len(self.ft.aircraft):
+            self.shift_s = {}
+            return {}
+        t, tr0 = self.since_t0(flying[0]), self.tracks[kept[0]]
+        lap = tr0.lap_s
+
+        def place(slot: str) -> float:
+            return (-tr0.ahead_s(self.tracks[slot].planned_angle(t), t)) % lap
+        slots = {s: place(s) for s in kept}
+        shifts = even_shifts(slots, lap)
+        v = float(self.pm.plan.get("loiter_tas_mps") or self.ft.aircraft[0].airspeed_mps)
+        # the plan's horizontal minimum (plan.json min_separation_m is the spacing on the circle)
+        min_sep_s = float((self.pm.plan.get("separation") or {}).get("min_horizontal_m") or 50.0) / v
+        for u in unseen:
+            pu = place(slot_of.get(u, u))
+            near = min(abs((slots[s] + shifts[s] - pu + 0.5 * lap) % lap - 0.5 * lap) for s in kept)
+            if near < min_sep_s:
+                return (f"not re-spaced: {u} is silent and may still fly its slot; a moved slot would pass "
+                        f"{near * v:.0f} m from it (minimum {min_sep_s * v:.0f} m)")
+        self.shift_s = shifts
+        return dict(shifts)
+
     # -- phase keeping ----------------------------------------------------------------------
     def slot_ahead(self, now: dict[str, float]) -> dict[str, float]:
         """On one shared circle: each settled aircraft's timing error (s, + ahead) against the
         slot it keeps (phase.reslot: the order round the circle is kept, so no aircraft is steered
         through its neighbour; one far off its slot takes the one its place makes its own, and
         the aircraft between shift up); {} otherwise (circles of their own: nobody to pass)."""
-        if len({(a.center_lat_deg, a.center_lon_deg, a.radius_m, a.direction) for a in self.ft.aircraft}) != 1:
+        if not self.shared_circle():
             return {}
         on = [n for n in now if self.st[n].ahead_s is not None and self.fleet_ref.settled(n, now[n])]
         if len(on) < 2:
@@ -701,8 +742,10 @@ class _Session:
         t, tr0 = now[on[0]], self.tracks[on[0]]
         lap = tr0.lap_s
         # where each slot's planned point is and where each aircraft is, as time behind on[0]'s slot
-        slots = {n: (-tr0.ahead_s(self.tracks[n].planned_angle(t), t)) % lap for n in on}
-        behind = {n: slots[n] - self.st[n].ahead_s for n in on}
+        planned = {n: (-tr0.ahead_s(self.tracks[n].planned_angle(t), t)) % lap for n in on}
+        behind = {n: planned[n] - self.st[n].ahead_s for n in on}
+        # re-spaced without a lost aircraft (respace): each slot that much later than planned
+        slots = {n: (planned[n] + self.shift_s.get(n, 0.0)) % lap for n in on}
         kept = reslot(behind, slots, lap)
         self.slot_of = {**getattr(self, "slot_of", {}), **kept}
         return slot_ahead_s(behind, slots, lap, kept)
@@ -931,6 +974,28 @@ def _ctrl_c_sets(ev: threading.Event, report: "StartReport"):
         signal.signal(signal.SIGINT, old)
 
 
+def _respace(ses: _Session, report: StartReport, missing: set[str], out, tty: bool) -> None:
+    """The slots still flown spaced evenly again (or the plan's once the fleet is whole): said,
+    then steered to by phase keeping; nothing is sent to an aircraft that is not flying."""
+    flying = [a.name for a in ses.ft.aircraft if a.name not in missing]
+    unseen = [n for n, why in ses.lost_why.items() if why.startswith("no position")]
+    shifts = ses.respace(flying, unseen)
+    if not ses.shared_circle() or len(flying) < 2:
+        return
+    lap = ses.tracks[flying[0]].lap_s
+    if isinstance(shifts, str):
+        line = shifts
+    elif shifts:
+        report.respaced.append((ses.since_t0(flying[0]), sorted(flying), dict(shifts)))
+        moves = ", ".join(f"{n} {v:+.1f} s" for n, v in sorted(shifts.items()) if abs(v) >= 0.05)
+        line = (f"re-spacing the {len(flying)} still flying to {lap / len(flying):.1f} s apart by airspeed "
+                f"({moves or 'no moves'}); the convoy gets the paper's best for {len(flying)} once they are there")
+    else:
+        report.respaced.append((ses.since_t0(flying[0]), sorted(flying), {}))
+        line = f"the fleet is whole again: back to the plan's slots, {lap / len(flying):.1f} s apart"
+    print(("\r\033[K" if tty else "") + line, file=out, flush=True)
+
+
 def _monitor(ses: _Session, report: StartReport, stop: threading.Event, *, duration_s, keep_phase: bool,
              correct: bool, start_mode: str, delays_s: dict, arm_timeout_s: float, horizon_s: float,
              status_period_s: float, timeouts: Timeouts, out) -> None:
@@ -967,6 +1032,8 @@ def _monitor(ses: _Session, report: StartReport, stop: threading.Event, *, durat
                             print(("\r\033[K" if tty else "") + f"{s.name}: took off at "
                                   f"+{ses.since_t0(s.name):.0f} s; it is released by position into its slot",
                                   file=out, flush=True)
+                            if keep_phase and ses.shift_s:
+                                _respace(ses, report, missing, out, tty)
             # who is lost or missing: looked at 4 times a wall second, not every 20 ms pass
             look = time.monotonic() - last_look >= 0.25
             if look:
@@ -983,6 +1050,8 @@ def _monitor(ses: _Session, report: StartReport, stop: threading.Event, *, durat
                 missing |= newly
                 report.missing.append((min(ses.since_t0(n) for n in newly), sorted(missing)))
                 print(("\r\033[K" if tty else "") + ses.missing_line(newly, missing, crew), file=out, flush=True)
+                if keep_phase:
+                    _respace(ses, report, missing, out, tty)
             for name in list(to_start):
                 if ses.since_t0(name) >= to_start[name]:
                     del to_start[name]

@@ -168,3 +168,33 @@ def slot_ahead_s(behind_s: dict[str, float], slots_behind_s: dict[str, float], l
                  slot_of: dict[str, str]) -> dict[str, float]:
     """Seconds each aircraft is ahead (+) of the slot it keeps (reslot), within half a lap."""
     return {a: (slots_behind_s[s] - behind_s[a] + 0.5 * lap_s) % lap_s - 0.5 * lap_s for a, s in slot_of.items()}
+
+
+def respace(slots_behind_s: dict[str, float], lap_s: float) -> dict[str, float]:
+    """The k slots still flown on one shared circle, spaced evenly again (lap / k apart): the
+    shift (s, + later) of each slot, in the same order round the circle, with the rotation that
+    moves no slot farther than it must (least largest shift). Pure.
+
+    Why: with one aircraft gone the two beside its empty slot are two spacings apart and the
+    convoy goes unwatched for part of every lap; k spaced evenly get the paper's best for k
+    (continuous when k >= N, k x dwell / lap otherwise). Safe on the circle: the spacing between
+    neighbours goes from what it was to lap / k, which is wider than any planned spacing, and
+    phase keeping moves each at a rate that grows with its shift (proportional, equal airspeed
+    limits), so no gap between neighbours narrows below the smaller of the two on the way."""
+    names = sorted(slots_behind_s, key=lambda n: slots_behind_s[n] % lap_s)
+    k = len(names)
+    if k < 2 or lap_s <= 0:
+        return {n: 0.0 for n in names}
+    step = lap_s / k
+    best, best_cost = None, math.inf
+    for r in range(k):            # which slot is the first of the new even spacing
+        order = names[r:] + names[:r]
+        base = slots_behind_s[order[0]] % lap_s
+        # each slot's place behind the first, unwrapped, against its even place
+        u = [((slots_behind_s[n] - base) % lap_s) - i * step for i, n in enumerate(order)]
+        c = (max(u) + min(u)) / 2.0           # the common shift that centres the moves
+        shifts = {n: c - ui for n, ui in zip(order, u)}     # new place - old place
+        cost = max(abs(x) for x in shifts.values())
+        if cost < best_cost - 1e-9:
+            best, best_cost = shifts, cost
+    return best

@@ -24,6 +24,7 @@ from convoy_mav.scenario import GROUND_GIVEN, ground_note
 CONTINUOUS_MIN_FRACTION = 0.995
 # A plan with too few aircraft passes when coverage is within this of what it promised.
 PARTIAL_TOLERANCE = 0.03
+LOSS_TOLERANCE = 0.02        # an aircraft lost, k < N left: coverage within 2 points of the paper's bound
 # A common offset of every aircraft's first entry (all early or all late together) does not
 # open a gap; what does is one aircraft's error relative to the others, which the handoff
 # slack must absorb. The common offset is reported, and fails only past this, seconds.
@@ -67,6 +68,16 @@ def common_start_skew(start, tracks: dict, epoch_s: float) -> dict[str, tuple[fl
         return {}
     mid = float(np.median(list(rolls.values())))
     return {n: (r - mid, (r - mid) * (1.0 - 1.0 / scale[n])) for n, r in rolls.items()}
+
+
+def _after_loss_lines(al: dict | None, rep: dict) -> list[str]:
+    if not al:
+        return []
+    lost = al.get("found_lost") or {}
+    found = "; ".join(f"{n} found lost at +{lost[n][0]:.0f} s ({lost[n][1]})" for n in al["taken_out"] if n in lost)
+    return [f"- taken out: {', '.join(al['taken_out'])}" + (f"; {found}" if found else "")
+            + f"; {al['flying']} left, " + ("re-spaced evenly" if al["respaced"] else "not re-spaced")
+            + f"; the paper's bound for {al['flying']}: {100 * al['paper_bound']:.1f} %", ""]
 
 
 def analyse(plan_doc: dict, *, upload, start, tracks: dict, window: tuple[float, float],
@@ -117,11 +128,21 @@ def analyse(plan_doc: dict, *, upload, start, tracks: dict, window: tuple[float,
     skew = common_start_skew(start, tracks, epoch_s)
     t0_of = {s.name: (None if s.t0_vehicle_s is None else s.t0_vehicle_s + skew.get(s.name, (0.0, 0.0))[1])
              for s in start.statuses}
+    # aircraft the rehearsal took out of the sky (--lose): start must find each lost; the window
+    # is the others', re-spaced without them (issue 18)
+    taken = set(getattr(options, "lose_s", None) or {})
+    found_lost = {n for _t, n, _why in getattr(start, "lost", [])}
+    respaced = getattr(start, "respaced", None) or []
+    shifts = respaced[-1][2] if respaced else {}
     for s in start.statuses:
         a = by_name[s.name]
         row = {"aircraft": s.name, "sysid": s.sysid, "started": s.started, "error": s.error}
         aircraft.append(row)
-        if s.error:
+        if s.name in taken:
+            row["taken_out"] = True
+            if s.name not in found_lost:
+                fails.append(f"{s.name}: taken out (--lose) but start never found it lost")
+        elif s.error:
             fails.append(f"{s.name}: start: {s.error}")
         if hasattr(start, "in_flight"):
             row["in_flight"] = start.in_flight(s.name)      # circle measured in flight, corrections
@@ -136,6 +157,8 @@ def analyse(plan_doc: dict, *, upload, start, tracks: dict, window: tuple[float,
         enu_tracks[s.name] = (t, e, n)
         k = (t >= t_from) & (t <= t_to)
         row["samples_in_window"] = int(k.sum())
+        if s.name in taken:
+            continue                   # silent since it was taken out: nothing to judge in the window
         if k.sum() >= 3:
             ce, cn = a["center_e_m"], a["center_n_m"]
             st = circle_stats(e[k] - ce, n[k] - cn)
@@ -169,10 +192,16 @@ def analyse(plan_doc: dict, *, upload, start, tracks: dict, window: tuple[float,
     retimed = getattr(start, "retimed_entries", None) or {}
     for row in aircraft:
         name = row["aircraft"]
+        if name in taken:
+            continue
         planned = sched.get(name, {}).get("first_entry_s")
         row["planned_first_entry_s"] = planned
         if name in retimed:
             planned, row["retimed_lap_s"] = retimed[name][0], round(retimed[name][1], 2)
+        if planned is not None and shifts.get(name):
+            # re-spaced without the lost: its slot that much later (control.phase.respace)
+            planned += shifts[name]
+            row["respaced_shift_s"] = round(shifts[name], 2)
         inside = [p for p in cov.passes if p.aircraft == name]
         mine = [p for p in inside if not p.clipped]       # whole passes: entry and exit seen
         row["passes_in_window"] = len(inside)
@@ -212,14 +241,29 @@ def analyse(plan_doc: dict, *, upload, start, tracks: dict, window: tuple[float,
         "longest_gap_s": round(cov.longest_gap_s, 2),
         "min_handoff_overlap_s": None if cov.min_overlap_s is None else round(cov.min_overlap_s, 2),
         "entry_spacing_s": {"planned": round((getattr(start, "retimed_lap_s", None) or flown_lap)
-                                             / plan_doc["n_aircraft"], 2),
+                                             / (plan_doc["n_aircraft"] - len(taken) or 1), 2),
                             "min": round(min(spacing), 2) if spacing else None,
                             "max": round(max(spacing), 2) if spacing else None},
     }
+    if taken:
+        # k left, spaced evenly: the paper's best for k (continuous when the dwells still fill the lap)
+        from convoy_mav.planner.fleet import coverage as paper_coverage
+
+        k = plan_doc["n_aircraft"] - len(taken)
+        bound = paper_coverage(k, float(plan_doc.get("lap_s") or flown_lap), float(plan_doc["dwell_s"])).covered_fraction \
+            if k > 0 else 0.0
+        rep["coverage"]["after_loss"] = {
+            "taken_out": sorted(taken), "flying": k, "paper_bound": round(bound, 4), "respaced": bool(shifts),
+            "found_lost": {n: [round(t, 1), why] for t, n, why in getattr(start, "lost", [])},
+            "respaced_at_s": round(respaced[-1][0], 1) if respaced else None}
+        continuous = continuous and bound >= 1.0
+        if not continuous and cov.covered_fraction < bound - LOSS_TOLERANCE:
+            fails.append(f"coverage {cov.covered_fraction:.1%} with {k} left; the paper's bound for {k} is "
+                         f"{bound:.1%} (tolerance {100 * LOSS_TOLERANCE:.0f} points)")
     if continuous and cov.covered_fraction < CONTINUOUS_MIN_FRACTION:
         fails.append(f"coverage {cov.covered_fraction:.1%} over the window; the plan promised continuous "
                      f"(longest gap {cov.longest_gap_s:.1f} s)")
-    if not continuous and cov.covered_fraction < plan_doc["covered_fraction"] - PARTIAL_TOLERANCE:
+    if not continuous and not taken and cov.covered_fraction < plan_doc["covered_fraction"] - PARTIAL_TOLERANCE:
         fails.append(f"coverage {cov.covered_fraction:.1%}; the plan promised {plan_doc['covered_fraction']:.1%}")
     # the closest approach between airborne aircraft, per phase, each on its own clock (dryrun.separation)
     from convoy_mav.dryrun.separation import from_tracks as separation_from_tracks
@@ -393,6 +437,7 @@ def report_markdown(rep: dict) -> str:
                   f"{len(c['gaps'])} gaps, smallest handoff overlap "
                   f"{_fig(c['min_handoff_overlap_s'], 2, 's', none='none (no handoff)')}",
                   f"- entry spacing {spacing} (planned {_fig(sp['planned'], 2, 's')})", "",
+                  *_after_loss_lines(c.get("after_loss"), rep),
                   f"- slots: common offset {_fig(rep['timing']['common_slot_offset_s'], 2, 's', signed=True)} from "
                   f"the timeline; handoff slack "
                   f"{_fig(rep['timing']['handoff_slack_s'], 2, 's', none='unbounded (one circle covers)')}",

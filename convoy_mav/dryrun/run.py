@@ -15,6 +15,7 @@ from __future__ import annotations
 import io
 import math
 import shutil
+import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TextIO
@@ -45,6 +46,7 @@ class DryRunOptions:
     timing: str = "mission"          # "mission" (holds in the mission) | "release" (ground releases)
     seed: int = 0
     late_s: dict[str, float] = field(default_factory=dict)   # start these aircraft late (rehearsal)
+    lose_s: dict[str, float] = field(default_factory=dict)   # fake fleet: silent for good this long after T0
     connect: tuple[str, ...] = ()    # vehicles the user runs (connection strings); () = fake fleet
     start: str = "scheduled"         # "scheduled" (this tool's start) | "common" (all to AUTO at once)
     ready_timeout_s: float = 300.0   # wall seconds to wait for --connect vehicles to be ready to arm
@@ -72,6 +74,10 @@ class DryRunOptions:
             raise PlanError("--start common flies the missions' own timing; it needs --timing mission")
         if self.start == "common" and self.late_s:
             raise PlanError("--late: needs the scheduled start (--start common starts all at one instant)")
+        if self.connect and self.lose_s:
+            raise PlanError("--lose: takes an aircraft of the fake fleet out of the sky; not available with --connect")
+        if self.lose_s and self.start != "scheduled":
+            raise PlanError("--lose: needs the scheduled start (start finds the aircraft lost and re-spaces the rest)")
         if self.connect and self.sim_params:
             raise PlanError("--sim-param: sets parameters of the fake fleet; not available with --connect")
         if self.connect and (self.loss or self.duplicate or self.reorder):
@@ -87,14 +93,19 @@ class DryRunOptions:
 # laps a late aircraft may hold beyond the whole laps of its delay to phase onto its beat
 # (control.release: up to 4; ~1-3 on ArduPlane SITL and the fake)
 LATE_PHASING_LAPS = 3
+# laps from an aircraft taken out to the window of the fleet re-spaced without it
+RESPACE_LAPS = 1.0
 
 
 def _window(plan_doc: dict, laps: float, settle_laps: float,
-            late_s: dict[str, float] | None = None) -> tuple[float, float]:
+            late_s: dict[str, float] | None = None, lose_s: dict[str, float] | None = None,
+            speedup: float = 1.0) -> tuple[float, float]:
     """Steady coverage window in plan time (s after T0): `settle_laps` laps after every aircraft
     has made its first planned entry, for `laps` laps (laps the aircraft really fly). An aircraft
     launched late (`late_s`) is released by position whole laps later: its first entry is taken
-    that many laps, plus LATE_PHASING_LAPS, later, so the window is the fleet's once it has joined."""
+    that many laps, plus LATE_PHASING_LAPS, later, so the window is the fleet's once it has joined.
+    An aircraft lost (`lose_s`, after T0): the window opens RESPACE_LAPS after start can have found
+    it (silent a quarter lap, and LOST_WALL_S of wall: 25 vehicle s at 25x), the others re-spaced."""
     rows = [r for r in plan_doc.get("schedule", []) if r.get("first_entry_s") is not None]
     if not rows:
         raise PlanError("plan.json: no first_entry_s in the schedule; cannot place the coverage window")
@@ -105,6 +116,11 @@ def _window(plan_doc: dict, laps: float, settle_laps: float,
     firsts = [r["first_entry_s"] + ((math.ceil(late_s[r["name"]] / lap) + LATE_PHASING_LAPS) * lap
                                     if late_s.get(r.get("name"), 0) > 0 else 0.0) for r in rows]
     t_from = max(firsts) + settle_laps * lap
+    if lose_s:
+        from convoy_mav.control.fleet import LOST_WALL_S
+
+        found_s = max(5.0, 0.25 * lap, LOST_WALL_S * speedup)
+        t_from = max(t_from, max(lose_s.values()) + found_s + RESPACE_LAPS * lap)
     return t_from, t_from + laps * lap
 
 
@@ -222,7 +238,8 @@ def _fly(tmp: Path, plan_dir: Path, plan_doc: dict, options: DryRunOptions, *, l
     from convoy_mav.sim.fleet import Fleet
 
     autopilot, sysids = _fleet_shape(plan_doc)
-    window = _window(plan_doc, options.laps, options.settle_laps, options.late_s)
+    window = _window(plan_doc, options.laps, options.settle_laps, options.late_s, options.lose_s,
+                     1.0 if options.connect else options.speedup)
     where = f"{len(options.connect)} vehicle connection(s)" if options.connect else \
         f"a fake fleet at {options.speedup:g}x"
     log(f"dry run: {len(sysids)} x {autopilot}, R {plan_doc['turn_radius_m']:.1f} m, "
@@ -245,8 +262,42 @@ def _fly(tmp: Path, plan_dir: Path, plan_doc: dict, options: DryRunOptions, *, l
                params=dict(options.sim_params) or None,
                # lined up for take-off as the plan says, as the ground crew would
                headings_deg=[float(a.get("takeoff_heading_deg") or 0.0) for a in acs]) as fleet:
-        return _fly_on(tmp, plan_dir, plan_doc, fleet.endpoints, window, options, "fake", log=log, status=status,
-                       replan=replan)
+        stop = threading.Event()
+        taker = _take_out(fleet, [a["name"] for a in acs], options.lose_s, stop, log) if options.lose_s else None
+        try:
+            return _fly_on(tmp, plan_dir, plan_doc, fleet.endpoints, window, options, "fake", log=log,
+                           status=status, replan=replan)
+        finally:
+            stop.set()
+            if taker is not None:
+                taker.join(5.0)
+
+
+def _take_out(fleet, names: list[str], lose_s: dict[str, float], stop: threading.Event, log) -> threading.Thread:
+    """--lose: each named fake vehicle goes silent for good (no datagram either way) that many of
+    its own seconds after T0, the first take-off of the fleet (the first vehicle armed)."""
+    bad = [n for n in lose_s if n not in names]
+    if bad:
+        raise PlanError(f"--lose {bad[0]}: not an aircraft of the plan (aircraft: {', '.join(names)})")
+    todo = {names.index(n): t for n, t in lose_s.items()}
+
+    def run() -> None:
+        t0 = None
+        while todo and not stop.wait(0.01):
+            now = [fleet.vehicles[i].call(lambda v: (v.uptime_s, v.aircraft.armed)) for i in range(len(names))]
+            if t0 is None:
+                armed = [up for up, arm in now if arm]
+                if not armed:
+                    continue
+                t0 = {i: now[i][0] - 0.0 for i in range(len(names))}      # each on its own clock
+            for i, at in list(todo.items()):
+                if now[i][0] - t0[i] >= at:
+                    fleet.vehicles[i].drop_link(1e9)
+                    del todo[i]
+                    log(f"{names[i]}: taken out at +{at:.0f} s (silent for good, --lose)")
+    th = threading.Thread(target=run, daemon=True, name="lose")
+    th.start()
+    return th
 
 
 def _fly_on(tmp: Path, plan_dir: Path, plan_doc: dict, endpoints: list[str], window, options: DryRunOptions,
@@ -294,7 +345,8 @@ def _fly_on(tmp: Path, plan_dir: Path, plan_doc: dict, endpoints: list[str], win
                 log(f"  {d}")
             replan(plan_dir, facts, stands if stood else None)
             plan_doc, _m = read_plan_dir(plan_dir)
-            window = _window(plan_doc, options.laps, options.settle_laps, options.late_s)
+            window = _window(plan_doc, options.laps, options.settle_laps, options.late_s, options.lose_s,
+                     1.0 if options.connect else options.speedup)
             t_from, t_to = window
             if plan_doc.get("convoy_ground_from") == GROUND_VEHICLES:
                 log(f"  convoy ground {float(plan_doc['convoy_alt_amsl_m']):.1f} m AMSL "
@@ -321,7 +373,8 @@ def _fly_on(tmp: Path, plan_dir: Path, plan_doc: dict, endpoints: list[str], win
                          arm_timeout_s=60.0 if options.connect else 10.0,
                          position_rate_hz=options.position_hz * (1.0 if options.connect else options.speedup),
                          horizon_s=options.phase_horizon_laps * flown_lap_s(plan_doc))
-        landing = _land(plan_dir, endpoints, options, rec, status, hear_s, log) if options.land else None
+        gone = sorted(n for _t, n, _why in st.lost) if st is not None else []
+        landing = _land(plan_dir, endpoints, options, rec, status, hear_s, log, skip=gone) if options.land else None
         epoch_s = rec.epoch_us / 1e6
     tracks = read_tlog(tmp / TLOG_NAME)
     rep, enu = analyse(plan_doc, upload=up, start=st, tracks=tracks, window=window, options=options,
@@ -334,12 +387,19 @@ def _fly_on(tmp: Path, plan_dir: Path, plan_doc: dict, endpoints: list[str], win
     return rep
 
 
-def _land(plan_dir: Path, endpoints: list[str], options: DryRunOptions, rec, status, hear_s: float, log):
-    """The end of the watch: `convoy-mav land`'s code, on the same vehicles, in the same tlog."""
+def _land(plan_dir: Path, endpoints: list[str], options: DryRunOptions, rec, status, hear_s: float, log,
+          skip: list[str] = ()):
+    """The end of the watch: `convoy-mav land`'s code, on the same vehicles, in the same tlog
+    (the aircraft start found lost are not sent home: nothing is sent to them)."""
     from convoy_mav.control.land import land_fleet
+    from convoy_mav.export import read_plan_dir
 
-    log("landing: one at a time at the crew's interval")
+    names = [a["name"] for a in read_plan_dir(plan_dir)[0]["aircraft"] if a["name"] not in skip]
+    log("landing: one at a time at the crew's interval" + (f" ({', '.join(skip)} lost: not sent home)" if skip else ""))
+    if not names:
+        return None
     return land_fleet(plan_dir, endpoints, interval_s=options.land_interval_s, on_message=rec,
+                      only=names if skip else None,
                       discover_timeout_s=hear_s, out=status if status is not None else io.StringIO(),
                       position_rate_hz=options.position_hz * (1.0 if options.connect else options.speedup))
 
