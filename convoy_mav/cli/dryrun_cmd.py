@@ -80,8 +80,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--late", type=_late, action="append", default=[], metavar="NAME=SECONDS",
                    help="start this aircraft late (rehearse a late start); repeatable")
     p.add_argument("--lose", type=_lose, action="append", default=[], metavar="NAME=SECONDS",
-                   help="fake fleet: this aircraft goes silent for good SECONDS after T0 (taken out of the "
-                   "sky); start finds it lost and re-spaces the others; repeatable")
+                   help="rehearse a loss: this aircraft is taken out SECONDS after T0 (the fake fleet's goes "
+                   "silent for good; with --connect you take it out yourself, e.g. stop its SITL); start finds "
+                   "it lost and re-spaces the others, judged against the paper's bound for those left; repeatable")
     p.add_argument("--connect", action="append", default=[], metavar="URL",
                    help="fly vehicles you run instead of fake ones (repeat per vehicle or link; e.g. "
                    "tcp:127.0.0.1:5760 for ArduPilot SITL, udpin:127.0.0.1:14550 for PX4 SITL); they are "

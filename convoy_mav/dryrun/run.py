@@ -46,7 +46,9 @@ class DryRunOptions:
     timing: str = "mission"          # "mission" (holds in the mission) | "release" (ground releases)
     seed: int = 0
     late_s: dict[str, float] = field(default_factory=dict)   # start these aircraft late (rehearsal)
-    lose_s: dict[str, float] = field(default_factory=dict)   # fake fleet: silent for good this long after T0
+    # taken out this long after T0: the fake fleet's go silent for good; --connect: the user takes
+    # them out (e.g. stops the SITL), and both are judged as the paper allows for those left
+    lose_s: dict[str, float] = field(default_factory=dict)
     connect: tuple[str, ...] = ()    # vehicles the user runs (connection strings); () = fake fleet
     start: str = "scheduled"         # "scheduled" (this tool's start) | "common" (all to AUTO at once)
     ready_timeout_s: float = 300.0   # wall seconds to wait for --connect vehicles to be ready to arm
@@ -74,8 +76,6 @@ class DryRunOptions:
             raise PlanError("--start common flies the missions' own timing; it needs --timing mission")
         if self.start == "common" and self.late_s:
             raise PlanError("--late: needs the scheduled start (--start common starts all at one instant)")
-        if self.connect and self.lose_s:
-            raise PlanError("--lose: takes an aircraft of the fake fleet out of the sky; not available with --connect")
         if self.lose_s and self.start != "scheduled":
             raise PlanError("--lose: needs the scheduled start (start finds the aircraft lost and re-spaces the rest)")
         if self.connect and self.sim_params:

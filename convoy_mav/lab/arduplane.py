@@ -183,6 +183,13 @@ class ArduPlaneFleet:
         raise SitlError(f"ArduPlane SITL instance {inst.index}: TCP {inst.port} not listening after "
                         f"{self.boot_timeout_s:g} s")
 
+    def take_out(self, index: int) -> None:
+        """Instance `index` gone for good, as an aircraft lost in the air: killed, not stopped."""
+        p = self._procs[index]
+        if p.poll() is None:
+            p.kill()
+            p.wait(timeout=5)
+
     def stop(self) -> None:
         for p in self._procs:
             if p.poll() is None:

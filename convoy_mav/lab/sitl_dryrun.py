@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import threading
 from pathlib import Path
 
 from convoy_mav.errors import ConvoyMavError
@@ -87,6 +88,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--keep-dir", help="keep the SITL working directories (logs) here")
     ap.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                     help="extra SITL parameter at boot; repeatable")
+    ap.add_argument("--lose", action="append", default=[], metavar="NAME=SECONDS",
+                    help="kill this aircraft's SITL SECONDS after T0 (the first take-off, on its clock), and "
+                    "tell the dry run (its --lose); repeatable")
     args, rest = ap.parse_known_args(argv)
     from convoy_mav.cli import main as cli_main
     from convoy_mav.plan import make_plan
@@ -112,9 +116,69 @@ def main(argv: list[str] | None = None) -> int:
           f"lined up on {stand[3]:.0f} deg ({getattr(plan, 'launch_heading_from', 'the crew brief')}), "
           f"speed-up {args.speedup:g}", flush=True)
     enter_private_netns()
+    lose = {}
+    names = [a.name for a in plan.aircraft]
+    for item in args.lose:
+        k, sep, v = item.partition("=")
+        try:
+            if not sep or k not in names:
+                raise ValueError
+            lose[k] = float(v)
+        except ValueError:
+            print(f"sitl_dryrun: --lose {item!r}: expected NAME=SECONDS, NAME one of {', '.join(names)}", file=sys.stderr)
+            return 2
     with fleet_for(plan, speedup=args.speedup, params=extra, keep_dir=args.keep_dir) as fleet:
         conns = [x for ep in fleet.endpoints for x in ("--connect", ep)]
-        return cli_main(["dryrun", args.scenario, *conns, *rest])
+        stop = threading.Event()
+        killer = None
+        if lose:
+            killer = threading.Thread(target=_take_out, args=(fleet, names, lose, stop), daemon=True)
+            killer.start()
+        try:
+            return cli_main(["dryrun", args.scenario, *conns, *rest,
+                             *[x for k, v in lose.items() for x in ("--lose", f"{k}={v:g}")]])
+        finally:
+            stop.set()
+            if killer is not None:
+                killer.join(5)
+
+
+def _take_out(fleet, names: list[str], lose: dict[str, float], stop: threading.Event) -> None:
+    """Watch the first aircraft on its second MAVLink port (SITL's SERIAL1, TCP port + 2): T0 is
+    when it arms; kill each named instance when that aircraft's own clock is `lose` past T0."""
+    from pymavlink import mavutil
+
+    port = fleet.instances[0].port + 2
+    m = None
+    while m is None and not stop.is_set():
+        try:
+            m = mavutil.mavlink_connection(f"tcp:127.0.0.1:{port}", source_system=250, autoreconnect=True)
+        except OSError:
+            stop.wait(1.0)
+    t0 = None
+    todo = dict(lose)
+    asked = False
+    while todo and not stop.is_set():
+        msg = m.recv_match(type=["HEARTBEAT", "SYSTEM_TIME"], blocking=True, timeout=0.5)
+        if msg is None:
+            continue
+        if not asked and msg.get_type() == "HEARTBEAT":
+            # SYSTEM_TIME (stream EXTRA3) on this port, which nobody else asks for
+            m.mav.request_data_stream_send(msg.get_srcSystem(), 1, mavutil.mavlink.MAV_DATA_STREAM_ALL, 2, 1)
+            asked = True
+        if msg.get_type() == "HEARTBEAT" and t0 is None and msg.type != 6 and msg.base_mode & 128:
+            t0 = -1.0                              # armed: the next SYSTEM_TIME is T0
+        elif msg.get_type() == "SYSTEM_TIME":
+            t = msg.time_boot_ms / 1000.0
+            if t0 == -1.0:
+                t0 = t
+            elif t0 is not None:
+                for name, at in list(todo.items()):
+                    if t - t0 >= at:
+                        fleet.take_out(names.index(name))
+                        del todo[name]
+                        print(f"sitl_dryrun: {name} taken out at +{t - t0:.0f} s (its SITL killed)", flush=True)
+    m.close()
 
 
 if __name__ == "__main__":
