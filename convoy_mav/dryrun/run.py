@@ -374,7 +374,12 @@ def _fly_on(tmp: Path, plan_dir: Path, plan_doc: dict, endpoints: list[str], win
                          position_rate_hz=options.position_hz * (1.0 if options.connect else options.speedup),
                          horizon_s=options.phase_horizon_laps * flown_lap_s(plan_doc))
         gone = sorted(n for _t, n, _why in st.lost) if st is not None else []
-        landing = _land(plan_dir, endpoints, options, rec, status, hear_s, log, skip=gone) if options.land else None
+        # a vehicle taken out may take its link with it (a SITL killed: its TCP port is gone)
+        land_eps = endpoints
+        if gone and options.connect and flown.get("ready"):
+            land_eps = sorted({r["link"] for n, r in flown["ready"].items() if n not in gone}, key=endpoints.index) \
+                if all(r["link"] in endpoints for r in flown["ready"].values()) else endpoints
+        landing = _land(plan_dir, land_eps, options, rec, status, hear_s, log, skip=gone) if options.land else None
         epoch_s = rec.epoch_us / 1e6
     tracks = read_tlog(tmp / TLOG_NAME)
     rep, enu = analyse(plan_doc, upload=up, start=st, tracks=tracks, window=window, options=options,

@@ -169,6 +169,11 @@ class Link:
                                                        source_component=compid, retries=2)
         except (OSError, Exception) as exc:   # pymavlink raises bare Exceptions for some failures
             raise LinkError(f"--connect {self.endpoint.url!r}: cannot open: {exc}") from None
+        self._peer_closed = False
+        if isinstance(self.conn, mavutil.mavtcp):
+            # pymavlink prints "EOF on TCP socket" on stdout at every read of a closed peer (a SITL
+            # killed: hundreds of lines); closed quietly here, reconnected at the next read
+            self.conn.handle_eof = self._tcp_eof
         if signing_key is not None:
             if len(signing_key) != 32:
                 raise SigningError(f"signing key is {len(signing_key)} bytes; expected 32")
@@ -193,6 +198,14 @@ class Link:
                                         name=f"mav-hb {self.endpoint.url}")
         self._reader.start()
         self._beater.start()
+
+    def _tcp_eof(self) -> None:
+        self._peer_closed = True
+        try:
+            self.conn.port.close()      # reads and writes now fail with OSError, quietly
+        except OSError:
+            pass
+        raise OSError("the vehicle closed the TCP connection")
 
     # -- lifecycle --------------------------------------------------------------------------
     def close(self) -> None:
@@ -242,7 +255,7 @@ class Link:
             except (OSError, ValueError):
                 if self._stop.is_set():
                     return
-                time.sleep(0.05)
+                time.sleep(0.5 if self._peer_closed else 0.05)     # a closed TCP peer: no spinning
                 continue
             except Exception:   # pymavlink raises bare Exceptions on some corrupt input
                 continue
