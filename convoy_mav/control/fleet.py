@@ -784,7 +784,10 @@ class _Session:
 
     def status_line(self) -> str:
         spacing = []
-        order = sorted((a for a in self.ft.aircraft if a.first_entry_s is not None), key=lambda a: a.first_entry_s)
+        # neighbours still flying (a lost aircraft's last position says nothing), their slots as
+        # re-spaced (shift_s) when one is gone
+        order = sorted((a for a in self.ft.aircraft if a.first_entry_s is not None and not self.st[a.name].error),
+                       key=lambda a: a.first_entry_s)
         for a, b in zip(order, order[1:]):
             sa, sb = self.st[a.name].ahead_s, self.st[b.name].ahead_s
             if sa is not None and sb is not None:
