@@ -784,8 +784,7 @@ class _Session:
 
     def status_line(self) -> str:
         spacing = []
-        # neighbours still flying (a lost aircraft's last position says nothing), their slots as
-        # re-spaced (shift_s) when one is gone
+        # neighbours still flying: a lost aircraft's last position says nothing
         order = sorted((a for a in self.ft.aircraft if a.first_entry_s is not None and not self.st[a.name].error),
                        key=lambda a: a.first_entry_s)
         for a, b in zip(order, order[1:]):
