@@ -330,9 +330,22 @@ def _flight_at(plan, ap, opts: tl.Options, t_join: float, transit_alt: float,
                           circle_center=(ap.center_e_m, ap.center_n_m),
                           circle_radius_m=_circle_cmd_m(ap),
                           direction=_sign(ap.direction), airspeed_mps=ap.airspeed_mps,
-                          phase_rad=ap.phase_rad, circle_alt_m=ap.altitude_m,
+                          phase_rad=ap.phase_rad, circle_alt_m=circle_alt_m(plan, ap, transit_alt),
                           transit_alt_m=transit_alt, t_join_s=t_join, r_m=plan.sensor_radius_m,
                           opts=opts, entries_after_s=entries_after_s, t_launch_s=launch_time_s(plan, ap))
+
+
+def circle_alt_m(plan, ap, transit_alt_m: float) -> float:
+    """The protection circle's altitude (m above home) for this aircraft. A PX4 crew launch
+    keeps each aircraft on its own hold layer on the circle too: PX4 descends a mission's height
+    changes at FW_T_SINK_R_SP (2 m/s) and takes a waypoint only within NAV_FW_ALT_RAD of its
+    height, so a leg that descends from the hold to the circle is flown late (PX4 SIH: 80 m down
+    in a 26 s leg took 44 s, two aircraft 1.7 m apart). Level, the leg is flown as timed, and on
+    the circle the aircraft are apart by layer as well as by slot; the camera sees at least the
+    planned disk from higher up. ArduPlane flies the descending leg as timed (lab: every cell)."""
+    if ap.autopilot == "px4" and launch_interval_s(plan) > 0 and transit_alt_m > ap.altitude_m:
+        return transit_alt_m
+    return ap.altitude_m
 
 
 def _circle_cmd_m(ap) -> float:

@@ -58,7 +58,11 @@ def vertical_step_m(plan) -> float:
 
 
 def home_layer_m(plan, f) -> float:
-    return f.circle_alt_m + (f.index + 1) * vertical_step_m(plan)
+    """This aircraft's way-home layer, m above home: its index + 1 steps above the plan's circle
+    altitude (a PX4 crew launch flies its circle on its hold layer, missions.build.circle_alt_m:
+    one step above that)."""
+    base = next((ap.altitude_m for ap in getattr(plan, "aircraft", ()) if ap.name == f.name), f.circle_alt_m)
+    return base + (f.index + 1) * vertical_step_m(plan)
 
 
 def landing_route(plan, f) -> LandingRoute:

@@ -128,6 +128,13 @@ PX4_DEFAULTS: dict[str, float] = {
     "NPFG_DAMPING": 0.7,
     "FW_T_CLMB_MAX": 5.0,
     "FW_T_SINK_MAX": 5.0,
+    # the altitude reference TECS follows in a mission climbs and sinks at these rates
+    # (fw_mode_manager_params.c; PX4 SIH descended from its hold layers at 1.8-2.0 m/s)
+    "FW_T_CLMB_R_SP": 3.0,
+    "FW_T_SINK_R_SP": 2.0,
+    # a waypoint is reached only within this height of it (navigator_params.c, MissionBlock::
+    # is_mission_item_reached_or_completed); short of it the aircraft circles back to the point
+    "NAV_FW_ALT_RAD": 10.0,
     "RTL_RETURN_ALT": 60.0,
     # calibrated on PX4's SIH fixed-wing (sitl_tests/data/px4): LOITER_UNLIM +-150 m at 60 m was
     # flown at 150.19 / 150.32 m; NPFG holds the circle much tighter than ArduPlane's L1 on
@@ -1151,10 +1158,13 @@ class Aircraft:
         self._bank_cmd = gd.roll_for_lateral_accel_rad(lat_acc, self._roll_limit_rad()) \
             if s.airborne else 0.0
         if kind != "takeoff":
-            climb_max = p.get("TECS_CLMB_MAX", p.get("FW_T_CLMB_MAX", 5.0))
+            climb_max = p.get("TECS_CLMB_MAX", p.get("FW_T_CLMB_R_SP", p.get("FW_T_CLMB_MAX", 5.0)))
             sink_max = p.get("TECS_SINK_MAX", p.get("FW_T_SINK_MAX", 5.0))
+            # PX4 flies a mission's height changes at its target rates; its landing keeps the
+            # glide slope's own (up to FW_T_SINK_MAX)
+            sink = sink_max if kind == "land" else p.get("FW_T_SINK_R_SP", sink_max)
             c = 0.2 * (self._alt_target_m - s.up_m)      # TECS-like 5 s height time constant
-            self._climb_cmd = min(max(c, -sink_max), climb_max)
+            self._climb_cmd = min(max(c, -sink), climb_max)
             if kind == "land":
                 self._climb_cmd = self._land_climb_mps(nav, sink_max)
 
@@ -1265,6 +1275,8 @@ class Aircraft:
                 acc *= nav.turn_angle_deg / 90.0
         else:
             acc = max(self.params["NAV_ACC_RAD"], l1)
+            if abs(s.up_m - nav.alt_m) > self.params.get("NAV_FW_ALT_RAD", math.inf):
+                return False          # PX4: not at its height yet, it comes round again
         if dist <= acc:
             return True
         abx, aby = nav.b_e - nav.a_e, nav.b_n - nav.a_n
