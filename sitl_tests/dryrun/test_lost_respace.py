@@ -36,8 +36,9 @@ def test_one_taken_out_is_found_the_rest_re_space_and_the_convoy_stays_covered(t
     al = rep["coverage"]["after_loss"]
     assert al["taken_out"] == ["uav3"] and al["flying"] == 5 and al["respaced"]
     t_found = al["found_lost"]["uav3"][0]
-    # found silent a quarter lap after (8 s), and LOST_WALL_S of our wall clock (37.5 s at 25x)
-    assert LOSS_AT_S < t_found <= LOSS_AT_S + max(lap / 4, 25 * LOST_WALL_S) + 3.0, t_found
+    # found silent a quarter lap after (8 s), and LOST_WALL_S of our wall clock (37.5 s at 25x),
+    # looked for 4 times a wall second (6 s at 25x)
+    assert LOSS_AT_S < t_found <= LOSS_AT_S + max(lap / 4, 25 * LOST_WALL_S) + 25 * 0.25 + 3.0, t_found
     line = next(x for x in text.splitlines() if x.startswith("re-spacing the 5 still flying"))
     assert "6.4 s apart" in line or "6.6 s apart" in line, line
     # continuous again within a lap of being found, and over the whole window after
