@@ -450,7 +450,10 @@ class Aircraft:
         if not s.airborne:
             return 100.0 if s.tas_mps > 0.0 or self._nav.kind == "takeoff" else 0.0
         trim = self.params.get("TRIM_THROTTLE", self.params.get("FW_THR_TRIM", 50.0))
-        thr = trim + 8.0 * s.climb_mps + 5.0 * (self._eas_target - s.eas_mps)
+        # per m/s of climb: ArduPlane SITL climbed 3.8-4.8 m/s at 61-62 % for its 48 % cruise
+        # (sitl_tests/data/arduplane/battery-rtl); PX4 not measured
+        per_climb = 3.0 if self._ap else 8.0
+        thr = trim + per_climb * s.climb_mps + 5.0 * (self._eas_target - s.eas_mps)
         return min(max(thr, 0.0), 100.0)
 
     @property
@@ -756,6 +759,7 @@ class Aircraft:
                 return                    # Failsafe_Action_Land: AUTO at the landing sequence
             if act in (1, 2):
                 self._set_mode("RTL", announce=True)
+                self._enter_rtl()
             return
         frac = left / cap
         if frac > self.params.get("BAT_CRIT_THR", 0.07):
@@ -839,6 +843,12 @@ class Aircraft:
     def _enter_rtl(self) -> None:
         if not self._s.airborne:
             self._nav = _Nav("ground")
+            return
+        if self._ap and int(self.params.get("RTL_AUTOLAND", 0.0)) == 2 \
+                and self.jump_to_landing_sequence() is not None:
+            # ModeRTL::_enter with RTL_AUTOLAND 2: straight to the mission's landing sequence, in
+            # AUTO (ArduPlane SITL: "Battery 1 is low", RTL, then AUTO "Landing sequence start")
+            self._text("Landing sequence start")
             return
         r, d = self._default_radius()
         alt = self.params["RTL_ALTITUDE"] if self._ap else self.params["RTL_RETURN_ALT"]
