@@ -93,8 +93,10 @@ class DryRunOptions:
 # laps a late aircraft may hold beyond the whole laps of its delay to phase onto its beat
 # (control.release: up to 4; ~1-3 on ArduPlane SITL and the fake)
 LATE_PHASING_LAPS = 3
-# laps from an aircraft taken out to the window of the fleet re-spaced without it
-RESPACE_LAPS = 1.0
+# laps from an aircraft found lost to the window of the fleet re-spaced without it: coverage is
+# whole again within one (continuous_from_s says when), the spacing settles in two (a 2.1 s move
+# at the airspeed limits; CI: entries 5.4 s apart for 6.4 a lap after)
+RESPACE_LAPS = 2.0
 
 
 def _window(plan_doc: dict, laps: float, settle_laps: float,

@@ -21,15 +21,16 @@ from link_peers import make_start_plan_dir
 SPEEDUP = 20.0
 
 
-@pytest.mark.timeout(150)
+@pytest.mark.timeout(240)
 @pytest.mark.parametrize("autopilot,n", [("ardupilot", 5), ("px4", 3)])
 def test_start_schedule_reproduces_planned_entry_spacing(tmp_path, autopilot, n):
     plan = make_start_plan_dir(tmp_path / "plan", n=n, autopilot=autopilot)
-    # 5x, not 20x: the fake fleet steps its flight in wall-clock ticks, so at 20x an arming
+    # 2x, not 20x: the fake fleet steps its flight in wall-clock ticks, so at 20x an arming
     # lands on a 0.4 s grid of vehicle time, and a host busy with three other test processes
     # wakes the start loop 0.1 s late now and then: 1 s of vehicle time at 10x (CI 2026-12-20:
-    # uav1 -> uav2 1.02-1.07 s off under the full suite, 0.1 s alone); 5x keeps both well inside
-    with Fleet(count=n, autopilot=autopilot, speedup=SPEEDUP / 4) as fleet:
+    # uav1 -> uav2 1.02-1.07 s off under the full suite, 0.1 s alone; at 5x too, 1.07 s, on a host
+    # also flying a second suite); 2x keeps a 0.2 s late wake-up at 0.4 s of vehicle time
+    with Fleet(count=n, autopilot=autopilot, speedup=SPEEDUP / 10) as fleet:
         assert upload_fleet(plan, fleet.endpoints, progress=False).ok
         out = io.StringIO()
         rep = start_fleet(plan, fleet.endpoints, duration_s=100 + 45 * (n - 1) / n, out=out)
