@@ -299,6 +299,8 @@ class _Session:
         self.last_pos_t: dict[str, int] = {}
         self.lost_why: dict[str, str] = {}      # aircraft found lost (lost()), and why
         self.shift_s: dict[str, float] = {}     # slot -> s later than planned (respace())
+        # one circle for the whole fleet: its aircraft cannot pass each other (reslot, respace)
+        self._shared = len({(a.center_lat_deg, a.center_lon_deg, a.radius_m, a.direction) for a in ft.aircraft}) == 1
 
     # -- connection -------------------------------------------------------------------------
     def wait_clocks(self, position_rate_hz: float, timeouts: Timeouts, discover_timeout_s: float) -> None:
@@ -692,18 +694,15 @@ class _Session:
         why = ", ".join(why_one(n) for n in sorted(newly))
         return f"{why}: its slot stays empty; {e.sentence()}"
 
-    def shared_circle(self) -> bool:
-        return len({(a.center_lat_deg, a.center_lon_deg, a.radius_m, a.direction) for a in self.ft.aircraft}) == 1
-
-    def respace(self, flying: list[str], unseen: list[str] = ()) -> dict[str, float] | str:
+    def respace(self, flying: list[str], unseen: list[str] = ()) -> dict[str, float] | str | None:
         """Space the slots the `flying` aircraft keep evenly again round the shared circle
-        (phase.respace; all planned aircraft flying: the plan's slots). Returns the shifts (s,
-        + later) phase keeping now steers to, or why it does not: an `unseen` aircraft (lost
+        (phase.respace; all planned aircraft flying: the plan's slots, {}). Returns the shifts (s,
+        + later) phase keeping now steers to; why it does not, when an `unseen` aircraft (lost
         silent: it may still fly its slot) would be nearer a moved slot than the minimum
-        separation."""
-        if not self.shared_circle() or len(flying) < 2:
+        separation; None when there is nothing to space (circles of their own, under two left)."""
+        if not self._shared or len(flying) < 2:
             self.shift_s = {}
-            return {}
+            return None
         slot_of = getattr(self, "slot_of", {})
         kept = [slot_of.get(n, n) for n in flying]
         if len(kept) == len(self.ft.aircraft):
@@ -734,7 +733,7 @@ class _Session:
         slot it keeps (phase.reslot: the order round the circle is kept, so no aircraft is steered
         through its neighbour; one far off its slot takes the one its place makes its own, and
         the aircraft between shift up); {} otherwise (circles of their own: nobody to pass)."""
-        if not self.shared_circle():
+        if not self._shared:
             return {}
         on = [n for n in now if self.st[n].ahead_s is not None and self.fleet_ref.settled(n, now[n])]
         if len(on) < 2:
@@ -982,19 +981,17 @@ def _respace(ses: _Session, report: StartReport, missing: set[str], out, tty: bo
     flying = [a.name for a in ses.ft.aircraft if a.name not in missing]
     unseen = [n for n, why in ses.lost_why.items() if why.startswith("no position")]
     shifts = ses.respace(flying, unseen)
-    if not ses.shared_circle() or len(flying) < 2:
+    if shifts is None:
         return
     lap = ses.tracks[flying[0]].lap_s
     if isinstance(shifts, str):
         line = shifts
-    elif shifts:
+    else:
         report.respaced.append((ses.since_t0(flying[0]), sorted(flying), dict(shifts)))
         moves = ", ".join(f"{n} {v:+.1f} s" for n, v in sorted(shifts.items()) if abs(v) >= 0.05)
         line = (f"re-spacing the {len(flying)} still flying to {lap / len(flying):.1f} s apart by airspeed "
-                f"({moves or 'no moves'}); the convoy gets the paper's best for {len(flying)} once they are there")
-    else:
-        report.respaced.append((ses.since_t0(flying[0]), sorted(flying), {}))
-        line = f"the fleet is whole again: back to the plan's slots, {lap / len(flying):.1f} s apart"
+                f"({moves or 'no moves'}); the convoy gets the paper's best for {len(flying)} once they are there"
+                if shifts else f"the fleet is whole again: back to the plan's slots, {lap / len(flying):.1f} s apart")
     print(("\r\033[K" if tty else "") + line, file=out, flush=True)
 
 

@@ -165,8 +165,11 @@ class HoldRelease:
         # its phase is where it is against the beat, timed at the planned rate: a position, not
         # a forecast at today's airspeed (which the phasing itself changes)
         beat = beat_s or h.beat_s or h.lap_s
+
+        def phase_abs(t_pass_s: float) -> float:      # a pass of E at t against the plan's beat
+            return wrap(phase_of(t_pass_s) if phase_of is not None else t_pass_s - h.release_s, beat)
         t_nom = t_s + h.time_to_go_s(theta, togo)
-        self.phase_abs_s = wrap(phase_of(t_nom) if phase_of is not None else t_nom - h.release_s, beat)
+        self.phase_abs_s = phase_abs(t_nom)
         phase = wrap(self.phase_abs_s - offset_s, beat)
         beat0 = t_pass - phase                  # the (fleet's) beat this pass is nearest to
         target = max(beat0, h.release_s + offset_s)
@@ -193,8 +196,7 @@ class HoldRelease:
             past = h.lap_s - h.time_to_go_s(theta, togo)
             t_missed = t_s - past
             if past <= MISSED_PASS_MAX_S and t_missed >= h.release_s + offset_s - self.release_tolerance_s:
-                ph = wrap(wrap(phase_of(t_missed) if phase_of is not None else t_missed - h.release_s, beat)
-                          - offset_s, beat)
+                ph = wrap(phase_abs(t_missed) - offset_s, beat)
                 release = abs(ph + past) <= self.release_tolerance_s
                 if not release and (self._last_pass is None or t_missed - self._last_pass > 0.5 * h.lap_s):
                     self.extra += 1

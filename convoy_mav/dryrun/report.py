@@ -70,7 +70,7 @@ def common_start_skew(start, tracks: dict, epoch_s: float) -> dict[str, tuple[fl
     return {n: (r - mid, (r - mid) * (1.0 - 1.0 / scale[n])) for n, r in rolls.items()}
 
 
-def _after_loss_lines(al: dict | None, rep: dict) -> list[str]:
+def _after_loss_lines(al: dict | None) -> list[str]:
     if not al:
         return []
     lost = al.get("found_lost") or {}
@@ -437,7 +437,7 @@ def report_markdown(rep: dict) -> str:
                   f"{len(c['gaps'])} gaps, smallest handoff overlap "
                   f"{_fig(c['min_handoff_overlap_s'], 2, 's', none='none (no handoff)')}",
                   f"- entry spacing {spacing} (planned {_fig(sp['planned'], 2, 's')})", "",
-                  *_after_loss_lines(c.get("after_loss"), rep),
+                  *_after_loss_lines(c.get("after_loss")),
                   f"- slots: common offset {_fig(rep['timing']['common_slot_offset_s'], 2, 's', signed=True)} from "
                   f"the timeline; handoff slack "
                   f"{_fig(rep['timing']['handoff_slack_s'], 2, 's', none='unbounded (one circle covers)')}",

@@ -250,6 +250,10 @@ def _fly(tmp: Path, plan_dir: Path, plan_doc: dict, options: DryRunOptions, *, l
     note = ground_note(plan_doc.get("convoy_ground_from", GROUND_GIVEN))
     if note:
         log(f"convoy ground {float(plan_doc['convoy_alt_amsl_m']):.1f} m AMSL ({note})")
+    names = [a["name"] for a in plan_doc["aircraft"]]
+    bad = [n for n in options.lose_s if n not in names]
+    if bad:        # fake fleet or vehicles of the user's: the report judges those left by name
+        raise PlanError(f"--lose {bad[0]}: not an aircraft of the plan (aircraft: {', '.join(names)})")
     if options.connect:
         return _fly_on(tmp, plan_dir, plan_doc, list(options.connect), window, options, "connected",
                        log=log, status=status, replan=replan)
@@ -278,9 +282,6 @@ def _fly(tmp: Path, plan_dir: Path, plan_doc: dict, options: DryRunOptions, *, l
 def _take_out(fleet, names: list[str], lose_s: dict[str, float], stop: threading.Event, log) -> threading.Thread:
     """--lose: each named fake vehicle goes silent for good (no datagram either way) that many of
     its own seconds after T0, the first take-off of the fleet (the first vehicle armed)."""
-    bad = [n for n in lose_s if n not in names]
-    if bad:
-        raise PlanError(f"--lose {bad[0]}: not an aircraft of the plan (aircraft: {', '.join(names)})")
     todo = {names.index(n): t for n, t in lose_s.items()}
 
     def run() -> None:
@@ -288,10 +289,9 @@ def _take_out(fleet, names: list[str], lose_s: dict[str, float], stop: threading
         while todo and not stop.wait(0.01):
             now = [fleet.vehicles[i].call(lambda v: (v.uptime_s, v.aircraft.armed)) for i in range(len(names))]
             if t0 is None:
-                armed = [up for up, arm in now if arm]
-                if not armed:
+                if not any(arm for _up, arm in now):
                     continue
-                t0 = {i: now[i][0] - 0.0 for i in range(len(names))}      # each on its own clock
+                t0 = [up for up, _arm in now]      # each on its own clock
             for i, at in list(todo.items()):
                 if now[i][0] - t0[i] >= at:
                     fleet.vehicles[i].drop_link(1e9)
@@ -381,7 +381,8 @@ def _fly_on(tmp: Path, plan_dir: Path, plan_doc: dict, endpoints: list[str], win
         if gone and options.connect and flown.get("ready"):
             land_eps = sorted({r["link"] for n, r in flown["ready"].items() if n not in gone}, key=endpoints.index) \
                 if all(r["link"] in endpoints for r in flown["ready"].values()) else endpoints
-        landing = _land(plan_dir, land_eps, options, rec, status, hear_s, log, skip=gone) if options.land else None
+        landing = _land(plan_dir, land_eps, options, rec, status, hear_s, log,
+                        names=[a["name"] for a in plan_doc["aircraft"]], skip=gone) if options.land else None
         epoch_s = rec.epoch_us / 1e6
     tracks = read_tlog(tmp / TLOG_NAME)
     rep, enu = analyse(plan_doc, upload=up, start=st, tracks=tracks, window=window, options=options,
@@ -395,13 +396,12 @@ def _fly_on(tmp: Path, plan_dir: Path, plan_doc: dict, endpoints: list[str], win
 
 
 def _land(plan_dir: Path, endpoints: list[str], options: DryRunOptions, rec, status, hear_s: float, log,
-          skip: list[str] = ()):
+          names: list[str], skip: list[str] = ()):
     """The end of the watch: `convoy-mav land`'s code, on the same vehicles, in the same tlog
     (the aircraft start found lost are not sent home: nothing is sent to them)."""
     from convoy_mav.control.land import land_fleet
-    from convoy_mav.export import read_plan_dir
 
-    names = [a["name"] for a in read_plan_dir(plan_dir)[0]["aircraft"] if a["name"] not in skip]
+    names = [n for n in names if n not in skip]
     log("landing: one at a time at the crew's interval" + (f" ({', '.join(skip)} lost: not sent home)" if skip else ""))
     if not names:
         return None
