@@ -36,7 +36,7 @@ from convoy_mav.control.circle import CircleWindow, FlownCircle
 from convoy_mav.control.correct import (Correction, RadiusRelation, Tolerance, arduplane_gain,
                                         corrected_item, decide, rewrite_upload)
 from convoy_mav.control.phase import (FleetReference, SpeedCommander, fleet_lap_s, flown_angle,
-                                      phase_speed_mps, reslot, slot_ahead_s)
+                                      phase_speed_mps, slot_targets)
 from convoy_mav.control.phase import respace as even_shifts
 from convoy_mav.control.schedule import AircraftTiming, FleetTiming, Track, timing_from_plan
 from convoy_mav.errors import ConvoyMavError, LinkError
@@ -127,6 +127,7 @@ class StartReport:
     lost: list[tuple[float, str, str]] = field(default_factory=list)   # (t_s, name, why)
     # (t_s, the aircraft still flying, slot -> s later than planned): each re-spacing ({}: the plan's)
     respaced: list[tuple[float, list[str], dict[str, float]]] = field(default_factory=list)
+    slot_shift_s: dict[str, float] = field(default_factory=dict)   # aircraft -> s its re-spaced slot is later
 
     def status(self, name: str) -> AircraftStatus:
         return next(s for s in self.statuses if s.name == name)
@@ -604,7 +605,7 @@ class _Session:
         """The planned first-entry point of each aircraft, timed on its re-timed track (of the
         slot it kept: phase keeping re-slots an aircraft rather than pass a neighbour)."""
         slot_of = getattr(self, "slot_of", {})
-        if report.retimed_lap_s is None and all(k == v for k, v in slot_of.items()):
+        if report.retimed_lap_s is None and not self.shift_s and all(k == v for k, v in slot_of.items()):
             return
         for a in self.ft.aircraft:
             b = self.by_name.get(slot_of.get(a.name, a.name), a)
@@ -613,7 +614,11 @@ class _Session:
             angle = Track(b, self.ft).planned_angle(b.first_entry_s)     # where the plan enters
             tr = self.tracks[b.name]
             t_end = self.since_t0(a.name)
-            report.retimed_entries[a.name] = (t_end + tr.ahead_s(angle, t_end), tr.lap_s)
+            # re-spaced after a loss: that slot is this much later (keyed by slot, not aircraft)
+            shift = self.shift_s.get(b.name, 0.0)
+            report.retimed_entries[a.name] = (t_end + tr.ahead_s(angle, t_end) + shift, tr.lap_s)
+            if shift:
+                report.slot_shift_s[a.name] = shift
 
     def retime(self, report: StartReport) -> None:
         """Spacing re-timed for the lap actually flown: every track at one instant, one lap."""
@@ -740,14 +745,15 @@ class _Session:
             return {}
         t, tr0 = now[on[0]], self.tracks[on[0]]
         lap = tr0.lap_s
-        # where each slot's planned point is and where each aircraft is, as time behind on[0]'s slot
-        planned = {n: (-tr0.ahead_s(self.tracks[n].planned_angle(t), t)) % lap for n in on}
-        behind = {n: planned[n] - self.st[n].ahead_s for n in on}
-        # re-spaced without a lost aircraft (respace): each slot that much later than planned
-        slots = {n: (planned[n] + self.shift_s.get(n, 0.0)) % lap for n in on}
-        kept = reslot(behind, slots, lap)
-        self.slot_of = {**getattr(self, "slot_of", {}), **kept}
-        return slot_ahead_s(behind, slots, lap, kept)
+        held = getattr(self, "slot_of", {})
+        # where each planned point is, as time behind on[0]'s: the aircraft's own (its ahead_s is
+        # against it) and the slot's it holds (not its own once re-slotted)
+        place = {n: (-tr0.ahead_s(self.tracks[n].planned_angle(t), t)) % lap
+                 for n in {*on, *(held.get(n, n) for n in on)}}
+        kept, ahead = slot_targets({n: place[n] for n in on}, {n: self.st[n].ahead_s for n in on},
+                                   held, place, self.shift_s, lap)
+        self.slot_of = {**held, **kept}
+        return ahead
 
     def keep_phase(self, fresh: list[AircraftTiming], report: StartReport, horizon_s: float) -> None:
         now = {a.name: self.since_t0(a.name) for a in self.ft.aircraft

@@ -133,22 +133,27 @@ def phase_speed_mps(a: AircraftTiming, ahead_s: float, horizon_s: float, deadban
     return round(min(a.airspeed_max_mps, max(a.airspeed_min_mps, v)), 1)
 
 
-def reslot(behind_s: dict[str, float], slots_behind_s: dict[str, float], lap_s: float) -> dict[str, str]:
-    """Which slot each aircraft on one shared circle keeps: {aircraft: slot (its owner's name)}.
+def reslot(behind_s: dict[str, float], slots_behind_s: dict[str, float], lap_s: float,
+           held: dict[str, str] | None = None) -> dict[str, str]:
+    """Which slot each aircraft on one shared circle keeps: {aircraft: slot}.
 
     Aircraft on one circle at one altitude cannot pass each other, so phase keeping must never
     ask one to: an aircraft far off its own slot (joined late, launched late) that would have to
     overtake or fall behind a neighbour to reach it is re-slotted instead. Positions are times
     along the circle behind one common reference point, modulo the lap: `behind_s` each
-    aircraft's (where it is), `slots_behind_s` each slot's (where its planned point is; a slot
-    is named by the aircraft the plan gave it). Of the assignments that keep the aircraft's
-    order round the circle (the N cyclic ones), the plan's own is kept whenever it is one of
-    them; otherwise the one with the least sum of squared timing errors. Pure."""
+    aircraft's (where it is), `slots_behind_s` each slot's (where its point is; a slot is named
+    by the aircraft the plan gave it, and there are as many slots as aircraft). Of the
+    assignments that keep the aircraft's order round the circle (the N cyclic ones), the one
+    `held` now (default: each aircraft its own slot) is kept whenever it is one of them;
+    otherwise the one with the least sum of squared timing errors. Pure."""
     names = list(behind_s)
+    if len(slots_behind_s) != len(names):
+        raise ValueError(f"reslot: {len(names)} aircraft for {len(slots_behind_s)} slots")
+    held = held or {n: n for n in names}
     if len(names) < 2 or lap_s <= 0:
-        return {n: n for n in names}
+        return {n: held.get(n, n) for n in names}
     ac = sorted(names, key=lambda n: behind_s[n] % lap_s)
-    slots = sorted(names, key=lambda n: slots_behind_s[n] % lap_s)
+    slots = sorted(slots_behind_s, key=lambda s: slots_behind_s[s] % lap_s)
 
     def err(a: str, s: str) -> float:
         return (slots_behind_s[s] - behind_s[a] + 0.5 * lap_s) % lap_s - 0.5 * lap_s
@@ -156,12 +161,31 @@ def reslot(behind_s: dict[str, float], slots_behind_s: dict[str, float], lap_s: 
     best, best_cost = None, math.inf
     for r in range(len(names)):
         m = {a: slots[(j + r) % len(names)] for j, a in enumerate(ac)}
-        if all(m[a] == a for a in names):
-            return m                      # the plan's assignment keeps the order: keep it
+        if all(m[a] == held.get(a, a) for a in names):
+            return m                      # the assignment held keeps the order: keep it
         cost = sum(err(a, s) ** 2 for a, s in m.items())
         if cost < best_cost:
             best, best_cost = m, cost
     return best
+
+
+def slot_targets(own_place_s: dict[str, float], ahead_s: dict[str, float], held: dict[str, str],
+                 slot_place_s: dict[str, float], shift_s: dict[str, float], lap_s: float
+                 ) -> tuple[dict[str, str], dict[str, float]]:
+    """One pass of phase keeping on a shared circle: (the slot each aircraft keeps, the seconds
+    each is ahead of it). Places are times behind one common reference point (mod lap):
+    `own_place_s` of each aircraft's own planned point (its `ahead_s` is measured against it),
+    `slot_place_s` of every slot as planned, `shift_s` how much later than planned a slot is
+    since the fleet was re-spaced (respace: keyed by slot, not by the aircraft in it). `held`:
+    the slot each aircraft kept so far (an aircraft absent keeps its own). Only the slots these
+    aircraft hold are flown, so an aircraft lost in a slot not its own leaves that slot, not its
+    own, empty. Pure."""
+    names = list(ahead_s)
+    cur = {n: held.get(n, n) for n in names}
+    behind = {n: own_place_s[n] - ahead_s[n] for n in names}
+    slots = {s: (slot_place_s[s] + shift_s.get(s, 0.0)) % lap_s for s in cur.values()}
+    kept = reslot(behind, slots, lap_s, cur)
+    return kept, slot_ahead_s(behind, slots, lap_s, kept)
 
 
 def slot_ahead_s(behind_s: dict[str, float], slots_behind_s: dict[str, float], lap_s: float,

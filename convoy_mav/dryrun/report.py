@@ -198,10 +198,11 @@ def analyse(plan_doc: dict, *, upload, start, tracks: dict, window: tuple[float,
         row["planned_first_entry_s"] = planned
         if name in retimed:
             planned, row["retimed_lap_s"] = retimed[name][0], round(retimed[name][1], 2)
-        if planned is not None and shifts.get(name):
-            # re-spaced without the lost: its slot that much later (control.phase.respace)
-            planned += shifts[name]
-            row["respaced_shift_s"] = round(shifts[name], 2)
+        shift = (getattr(start, "slot_shift_s", None) or {}).get(name)
+        if shift:
+            # re-spaced without the lost: the slot it keeps that much later (control.phase.respace;
+            # already in its re-timed entry)
+            row["respaced_shift_s"] = round(shift, 2)
         inside = [p for p in cov.passes if p.aircraft == name]
         mine = [p for p in inside if not p.clipped]       # whole passes: entry and exit seen
         row["passes_in_window"] = len(inside)

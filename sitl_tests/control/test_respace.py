@@ -82,3 +82,28 @@ def test_order_kept_even_spacing_and_no_gap_narrows_on_the_way(planned, data):
         mid = {n: slots[n] + f * shift[n] for n in slots}
         gaps = _gaps(mid)
         assert min(gaps) >= min(min(old_gaps), LAP / k) - 1e-6, (f, gaps, old_gaps)
+
+
+def test_a_loss_in_a_slot_not_its_own_leaves_that_slot_empty_and_the_rest_even():
+    # CI 2026-12-21: phase keeping had re-slotted the fleet (each aircraft one slot on: uav1 in
+    # uav2's, ..., uav6 in uav1's) when uav3 was lost -- in uav4's slot. Steering by aircraft
+    # name then aimed at the plan's slots of the five with the shifts of others (two 48.7 m apart
+    # on the circle, coverage 88.7 %). The slots held are what is re-spaced and flown.
+    from convoy_mav.control.phase import slot_targets
+    names = [f"uav{i}" for i in range(1, 7)]
+    place = {n: i * LAP / 6 for i, n in enumerate(names)}           # each slot's planned point
+    held = {n: names[(i + 1) % 6] for i, n in enumerate(names)}     # one slot on
+    flying = [n for n in names if n != "uav3"]
+    kept_slots = {held[n]: place[held[n]] for n in flying}          # what the session re-spaces
+    shift = respace(kept_slots, LAP)
+    assert "uav4" not in shift and set(shift) == {held[n] for n in flying}
+    # every aircraft exactly on its re-spaced slot: its error against its own planned point is
+    # where the slot now is minus its own place
+    target = {s: (kept_slots[s] + shift[s]) % LAP for s in shift}
+    ahead = {n: ((place[n] - target[held[n]]) + 0.5 * LAP) % LAP - 0.5 * LAP for n in flying}
+    kept, err = slot_targets({n: place[n] for n in flying}, ahead, held, place, shift, LAP)
+    assert kept == {n: held[n] for n in flying}
+    assert all(abs(e) < 1e-9 for e in err.values()), err
+    # and the five are lap / 5 apart where they fly
+    where = {n: place[n] - ahead[n] for n in flying}
+    assert all(abs(g - LAP / 5) < 1e-9 for g in _gaps(where)), _gaps(where)
