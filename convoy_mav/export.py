@@ -282,6 +282,19 @@ def write_plan_dir(plan, out_dir: Path, *, timing: str | None = None, opts=None,
     from convoy_mav.missions.relief_brief import relief_for
     rp = relief_for(plan, fleet)         # once: plan.json `relief` and relief.png
     doc = plan_document(plan, fleet, missions, seqs, timing, files, relief=rp)
+    if rp is not None and timing == "release":
+        # each relief an aircraft of the plan, flying its slot's flight laps later (missions.relief_sorties)
+        from convoy_mav.missions.build import launch_interval_s
+        from convoy_mav.missions.landing import vertical_step_m
+        from convoy_mav.missions.relief_sorties import add_relief_sorties
+        extra = add_relief_sorties(doc, missions, rp, [ap.name for ap in plan.aircraft], vertical_step_m(plan),
+                                   0.5 * launch_interval_s(plan))
+        home = (plan.launch_lat_deg, plan.launch_lon_deg, plan.launch_alt_amsl_m)
+        for ac in doc["aircraft"][len(plan.aircraft):]:
+            items = extra[ac["name"]]
+            texts[ac["files"]["waypoints"]] = waypoints.dumps(items)
+            texts[ac["files"]["qgc_plan"]] = qgc_plan.dumps(items, autopilot=ac["autopilot"], home=home,
+                                                            cruise_speed_mps=float(ac["airspeed_mps"]))
     texts["plan.json"] = json.dumps(doc, indent=2, allow_nan=False) + "\n"
     feats = map_features(plan, fleet)
     texts["plan.geojson"] = geojson.dumps(feats, name=plan.scenario.name)

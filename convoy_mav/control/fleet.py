@@ -59,6 +59,9 @@ RECOGNISE_ARC_RAD = 0.25 * math.pi
 # crew start: an aircraft not armed this long (at least one launch interval) after its planned
 # launch is reported as not flying its slot, with what the convoy gets without it (seconds)
 LAUNCH_GRACE_S = 30.0
+# laps a watch goes on after its duration while a relief is still getting onto its slot (a hold
+# phases by at most ~3 s a lap and waits at most 4 laps more: control.release)
+RELIEF_GRACE_LAPS = 8.0
 LOST_WALL_S = 1.5          # seconds of our own clock an aircraft must be silent to be lost: three times the
                            # longest stall seen in CI (0.45 s); 1.5 s is a quarter lap of vehicle time at 5x
 
@@ -102,6 +105,9 @@ class AircraftStatus:
     release_t_s: float | None = None      # when it was released from its hold (s after T0)
     release_phase_s: float | None = None  # ... that far off the beat (+ late)
     release_laps_late: int = 0            # laps after its planned release (a late launch waits)
+    relief: bool = False                  # a relief sortie (missions.relief_sorties): launched later
+    retired_s: float | None = None        # relieved: sent home at (s after T0), off its slot since
+    landed: bool = False                  # relieved: on the ground, disarmed
     _last: tuple[float, float] | None = None                # (t_s, distance to convoy - r)
 
 
@@ -128,6 +134,7 @@ class StartReport:
     # (t_s, the aircraft still flying, slot -> s later than planned): each re-spacing ({}: the plan's)
     respaced: list[tuple[float, list[str], dict[str, float]]] = field(default_factory=list)
     slot_shift_s: dict[str, float] = field(default_factory=dict)   # aircraft -> s its re-spaced slot is later
+    swaps: list = field(default_factory=list)     # control.relief.Swap: each relief in flight
 
     def status(self, name: str) -> AircraftStatus:
         return next(s for s in self.statuses if s.name == name)
@@ -182,8 +189,14 @@ def phase_of(role: str, rel_alt_m: float) -> str:
 
 def format_status(t_s: float, statuses: list[AircraftStatus], spacing: list[str]) -> str:
     parts = [f"T0+{t_s:7.1f}s"]
+    waiting = sum(1 for s in statuses if s.relief and not s.started and not s.error)
+    landed = sum(1 for s in statuses if s.landed)
     for s in statuses:
-        if s.error:
+        if (s.relief and not s.started and not s.error) or s.landed:
+            continue                   # a relief still on the ground, a relieved one home: counted below
+        if s.retired_s is not None:
+            parts.append(f"{s.name}: home")
+        elif s.error:
             parts.append(f"{s.name}: FAILED")
         elif not s.started:
             parts.append(f"{s.name}: on the ground")
@@ -196,6 +209,8 @@ def format_status(t_s: float, statuses: list[AircraftStatus], spacing: list[str]
             parts.append(f"{s.name}: {s.ahead_s:+6.1f}s{v}")
     if spacing:
         parts.append("spacing " + " ".join(spacing))
+    if waiting or landed:
+        parts.append(f"reliefs waiting {waiting}, relieved landed {landed}")
     return " | ".join(parts)
 
 
@@ -302,6 +317,16 @@ class _Session:
         self.shift_s: dict[str, float] = {}     # slot -> s later than planned (respace())
         # one circle for the whole fleet: its aircraft cannot pass each other (reslot, respace)
         self._shared = len({(a.center_lat_deg, a.center_lon_deg, a.radius_m, a.direction) for a in ft.aircraft}) == 1
+        from convoy_mav.control.relief_fleet import Reliefs
+        self.missing: set[str] = set()          # not flying its slot (the monitor's, for holders())
+        self.reliefs = Reliefs(self, {a.name: a.sysid for a in ft.aircraft})
+        self.n_slots = len(self.reliefs.firsts) if self.reliefs else len(ft.aircraft)
+
+    def holders(self) -> list[str]:
+        """The aircraft holding a slot now (reliefs: one per slot; else every aircraft)."""
+        if self.reliefs:
+            return self.reliefs.holders(self.missing)
+        return [a.name for a in self.ft.aircraft]
 
     # -- connection -------------------------------------------------------------------------
     def wait_clocks(self, position_rate_hz: float, timeouts: Timeouts, discover_timeout_s: float) -> None:
@@ -710,7 +735,7 @@ class _Session:
             return None
         slot_of = getattr(self, "slot_of", {})
         kept = [slot_of.get(n, n) for n in flying]
-        if len(kept) == len(self.ft.aircraft):
+        if len(kept) == self.n_slots:
             self.shift_s = {}
             return {}
         t, tr0 = self.since_t0(flying[0]), self.tracks[kept[0]]
@@ -740,7 +765,8 @@ class _Session:
         the aircraft between shift up); {} otherwise (circles of their own: nobody to pass)."""
         if not self._shared:
             return {}
-        on = [n for n in now if self.st[n].ahead_s is not None and self.fleet_ref.settled(n, now[n])]
+        holding = set(self.holders())      # a relief still beside the one it relieves is not spaced
+        on = [n for n in now if n in holding and self.st[n].ahead_s is not None and self.fleet_ref.settled(n, now[n])]
         if len(on) < 2:
             return {}
         t, tr0 = now[on[0]], self.tracks[on[0]]
@@ -757,7 +783,7 @@ class _Session:
 
     def keep_phase(self, fresh: list[AircraftTiming], report: StartReport, horizon_s: float) -> None:
         now = {a.name: self.since_t0(a.name) for a in self.ft.aircraft
-               if self.st[a.name].started and not self.st[a.name].error}
+               if self.st[a.name].started and not self.st[a.name].error and self.st[a.name].retired_s is None}
         # "with respect to the other UAVs" (section IV): the spacing is what matters, so the
         # reference is the fleet's (settled, fresh) median timing error
         ref = self.fleet_ref.reference_s(now) if self.o["phase_reference"] == "fleet" else 0.0
@@ -790,8 +816,9 @@ class _Session:
     def status_line(self) -> str:
         spacing = []
         # neighbours still flying: a lost aircraft's last position says nothing
-        order = sorted((a for a in self.ft.aircraft if a.first_entry_s is not None and not self.st[a.name].error),
-                       key=lambda a: a.first_entry_s)
+        holding = set(self.holders())
+        order = sorted((a for a in self.ft.aircraft if a.first_entry_s is not None and not self.st[a.name].error
+                        and a.name in holding), key=lambda a: a.first_entry_s)
         for a, b in zip(order, order[1:]):
             sa, sb = self.st[a.name].ahead_s, self.st[b.name].ahead_s
             if sa is not None and sb is not None:
@@ -804,6 +831,8 @@ class _Session:
         if keep_phase:      # leave them at their planned airspeed, not a correction
             for a in self.ft.aircraft:
                 sc = self.speeds[a.name]
+                if self.st[a.name].retired_s is not None:
+                    continue            # sent home at its planned airspeed already
                 if sc.changed and sc.sent_mps != a.airspeed_mps or sc.failures:
                     try:        # the last word: retried as long as a mission item would be
                         change_speed(self.clients[a.name], a.airspeed_mps, retries=timeouts.retries)
@@ -984,7 +1013,7 @@ def _ctrl_c_sets(ev: threading.Event, report: "StartReport"):
 def _respace(ses: _Session, report: StartReport, missing: set[str], out, tty: bool) -> None:
     """The slots still flown spaced evenly again (or the plan's once the fleet is whole): said,
     then steered to by phase keeping; nothing is sent to an aircraft that is not flying."""
-    flying = [a.name for a in ses.ft.aircraft if a.name not in missing]
+    flying = [n for n in ses.holders() if n not in missing]
     unseen = [n for n, why in ses.lost_why.items() if why.startswith("no position")]
     shifts = ses.respace(flying, unseen)
     if shifts is None:
@@ -1043,16 +1072,18 @@ def _monitor(ses: _Session, report: StartReport, stop: threading.Event, *, durat
             look = time.monotonic() - last_look >= 0.25
             if look:
                 last_look = time.monotonic()
-            lost = ses.lost(missing) if look else {}
+            retired = ses.reliefs.retired() if ses.reliefs else set()
+            lost = ses.lost(missing | retired) if look else {}
             if lost:
                 ses.lost_why.update(lost)
                 for name, why in lost.items():
                     st[name].error = f"lost: {why}"      # no more phase keeping or releases for it
                     reported.add(name)
                 report.lost += [(ses.since_t0(n), n, why) for n, why in lost.items()]
-            newly = (ses.not_flying(crew, missing) | set(lost)) if look else set()
+            newly = (ses.not_flying(crew, missing | retired) | set(lost)) if look else set()
             if newly:
                 missing |= newly
+                ses.missing = set(missing)
                 report.missing.append((min(ses.since_t0(n) for n in newly), sorted(missing)))
                 print(("\r\033[K" if tty else "") + ses.missing_line(newly, missing, crew), file=out, flush=True)
                 if keep_phase:
@@ -1070,10 +1101,15 @@ def _monitor(ses: _Session, report: StartReport, stop: threading.Event, *, durat
             for name in [n for n, hr in holds.items() if st[n].started and not st[n].error and not hr.released]:
                 ses.hold_step(name, holds[name])
             fresh = [a for a in ft.aircraft if st[a.name].started and not st[a.name].error
-                     and ses.sample(a, report, correct)]
+                     and st[a.name].retired_s is None and ses.sample(a, report, correct)]
             ses.retime(report)
             if keep_phase and fresh:
                 ses.keep_phase(fresh, report, horizon_s)
+            if ses.reliefs:
+                now = {a.name: ses.since_t0(a.name) for a in ft.aircraft
+                       if st[a.name].started and not st[a.name].error}
+                ref = ses.fleet_ref.reference_s({n: t for n, t in now.items() if n in set(ses.holders())})
+                ses.reliefs.step(now, ref, missing, out, tty)
             if time.monotonic() - last_print >= status_period_s:
                 last_print = time.monotonic()
                 line = ses.status_line()
@@ -1081,7 +1117,13 @@ def _monitor(ses: _Session, report: StartReport, stop: threading.Event, *, durat
             if duration_s is not None and not to_start and not to_release \
                     and all(hr.released or st[n].error or n in missing for n, hr in holds.items()) \
                     and min(ses.since_t0(a.name) for a in ft.aircraft) >= duration_s:
-                break
+                # a relief still on its way onto its slot: the watch goes on until the relieved one
+                # is sent home (at most RELIEF_GRACE_LAPS laps more), not with two on one slot
+                # (and a lap after the last swap: the relief is seen keeping the slot alone)
+                t_min = min(ses.since_t0(a.name) for a in ft.aircraft)
+                if not (ses.reliefs and (ses.reliefs.open_swaps(missing) or t_min < ses.reliefs.last_leave_s() + ft.lap_s)
+                        and t_min < duration_s + RELIEF_GRACE_LAPS * ft.lap_s):
+                    break
             # sleep to the next scheduled action if it is sooner (at 20x, 20 ms is 0.4 s)
             due = [(to_start[n] - ses.since_t0(n)) / ses.clocks[n].rate for n in to_start]
             due += [(to_release[n] - ses.since_t0(n)) / ses.clocks[n].rate for n in to_release if st[n].started]
@@ -1091,6 +1133,8 @@ def _monitor(ses: _Session, report: StartReport, stop: threading.Event, *, durat
     finally:
         ses.finish(keep_phase, timeouts)
         ses.retimed_entries(report)
+        if ses.reliefs:
+            report.swaps = sorted(ses.reliefs.swaps.values(), key=lambda w: w.planned_on_slot_s or 0.0)
         line = ses.status_line()           # the final state, after any correction messages
         print(("\r" + line + "\033[K\n") if tty else line, file=out, flush=True)
         if report.interrupted:

@@ -332,7 +332,7 @@ class _Fleet:
         return math.hypot(e, n)
 
 
-def _send_home(client: MissionClient, link, t: LandTarget) -> str:
+def send_home(client: MissionClient, link, t: LandTarget) -> str:
     """Send one aircraft home; the command's name. Raises ConvoyMavError if refused."""
     if t.autopilot == "ardupilot":
         client.command(MAV_CMD_DO_LAND_START, (), "MAV_CMD_DO_LAND_START")
@@ -428,7 +428,7 @@ def _run(fleet: _Fleet, targets: list[LandTarget], clients: dict, interval_s: fl
         # the next one's slot counts from when this one was told (acknowledged), not from when
         # it was asked: a slow answer would otherwise shorten the interval in vehicle time
         try:
-            st.command = _send_home(clients[t.name], fleet.link(t), t)
+            st.command = send_home(clients[t.name], fleet.link(t), t)
             st.sent_s = fleet.since(t)
             slot[0] = max(fleet.since(x) for x in targets) + interval_s
             say(f"{t.name} (sysid {t.sysid}): sent home at {st.sent_s:.1f} s ({st.command})")

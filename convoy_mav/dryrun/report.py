@@ -134,6 +134,15 @@ def analyse(plan_doc: dict, *, upload, start, tracks: dict, window: tuple[float,
     found_lost = {n for _t, n, _why in getattr(start, "lost", [])}
     respaced = getattr(start, "respaced", None) or []
     shifts = respaced[-1][2] if respaced else {}
+    # reliefs in flight (control.relief): each aircraft of a slot's chain of sorties is judged on
+    # its slot only while it held it -- a relief once measured on it, a relieved one until it left
+    swaps = [w.to_json() for w in getattr(start, "swaps", None) or []]
+    span: dict[str, list[float]] = {}
+    for w in swaps:
+        span.setdefault(w["relief"], [-math.inf, math.inf])[0] = \
+            w["on_slot_s"] if w["on_slot_s"] is not None else math.inf
+        span.setdefault(w["relieved"], [-math.inf, math.inf])[1] = \
+            w["leave_s"] if w["leave_s"] is not None else math.inf
     for s in start.statuses:
         a = by_name[s.name]
         row = {"aircraft": s.name, "sysid": s.sysid, "started": s.started, "error": s.error}
@@ -156,9 +165,15 @@ def analyse(plan_doc: dict, *, upload, start, tracks: dict, window: tuple[float,
         e, n = tr.enu_m(conv_lat, conv_lon, earth=earth_of(plan_doc))
         enu_tracks[s.name] = (t, e, n)
         k = (t >= t_from) & (t <= t_to)
+        if s.name in span:
+            lo, hi = span[s.name]
+            k &= (t >= lo) & (t <= hi)
+            row["held_slot_s"] = [None if not math.isfinite(v) else round(v, 1) for v in (lo, hi)]
         row["samples_in_window"] = int(k.sum())
         if s.name in taken:
             continue                   # silent since it was taken out: nothing to judge in the window
+        if s.name in span and k.sum() < 3:
+            continue                   # a relief or relieved one that did not hold its slot in the window
         if k.sum() >= 3:
             ce, cn = a["center_e_m"], a["center_n_m"]
             st = circle_stats(e[k] - ce, n[k] - cn)
@@ -204,6 +219,10 @@ def analyse(plan_doc: dict, *, upload, start, tracks: dict, window: tuple[float,
             # already in its re-timed entry)
             row["respaced_shift_s"] = round(shift, 2)
         inside = [p for p in cov.passes if p.aircraft == name]
+        if name in span:
+            inside = [p for p in inside if span[name][0] <= p.enter_s <= span[name][1]]
+            if not inside:
+                continue
         mine = [p for p in inside if not p.clipped]       # whole passes: entry and exit seen
         row["passes_in_window"] = len(inside)
         row["mean_dwell_s"] = round(float(np.mean([p.dwell_s for p in mine])), 2) if mine else None
@@ -272,6 +291,9 @@ def analyse(plan_doc: dict, *, upload, start, tracks: dict, window: tuple[float,
         plan_doc, {s.name: (tracks.get(s.sysid), epoch_s + t0_of[s.name]) for s in start.statuses
                    if t0_of.get(s.name) is not None}, enu_tracks)
     fails.extend(sep_fails)
+    if swaps:
+        rep["relief"] = _swaps(plan_doc, swaps, cov, tracks, epoch_s, t0_of, enu_tracks, start, fails,
+                               landed_required=bool(getattr(options, "land", True)))
     rep["time_base"] = {"tlog_epoch_s": epoch_s, "t0_vehicle_s": t0_of,
                         "t0_ground_estimate_s": {s.name: s.t0_vehicle_s for s in start.statuses}}
     if skew:
@@ -281,6 +303,61 @@ def analyse(plan_doc: dict, *, upload, start, tracks: dict, window: tuple[float,
                              "time_scale": round(max(s.time_scale or 1.0 for s in start.statuses), 2)}
     rep["passed"] = not fails
     return rep, enu_tracks
+
+
+def _swaps(plan_doc: dict, swaps: list[dict], cov, tracks: dict, epoch_s: float, t0_of: dict,
+           enu_tracks: dict, start, fails: list[str], landed_required: bool = True) -> dict:
+    """report.json `relief`: each swap with the coverage gap round it (from a lap before the relief
+    was measured on the slot to a lap after the relieved one left), the closest approach between
+    the two, and whether the relieved one came down (its last telemetry on the ground, stopped)."""
+    from convoy_mav.dryrun.separation import flown_track, measure
+
+    lap = flown_lap_s(plan_doc)
+    sysid = {st.name: st.sysid for st in start.statuses}
+    out = []
+    for w in swaps:
+        row = dict(w)
+        lo = (w["on_slot_s"] if w["on_slot_s"] is not None else w["planned_on_slot_s"] or 0.0) - lap
+        hi = (w["leave_s"] if w["leave_s"] is not None else lo + 2 * lap) + lap
+        near = [g for g in cov.gaps if g.end_s > lo and g.start_s < hi]
+        row["gap_s"] = round(max((min(g.end_s, hi) - max(g.start_s, lo) for g in near), default=0.0), 2)
+        flown = {n: flown_track(n, tracks[sysid[n]], epoch_s + t0_of[n], enu_tracks[n][1], enu_tracks[n][2])
+                 for n in (w["relieved"], w["relief"])
+                 if tracks.get(sysid.get(n)) is not None and t0_of.get(n) is not None and n in enu_tracks}
+        if len(flown) == 2:
+            c = measure(plan_doc, flown)[0].as_dict().get("closest")
+            row["closest"] = c
+        ft = flown.get(w["relieved"])
+        if w["leave_s"] is not None and ft is not None and ft.t_s.size:
+            down = bool(ft.relative_alt_m[-1] < 3.0 and ft.groundspeed_mps[-1] < 1.0)
+            row["relieved_landed"] = down or w["landed_s"] is not None
+        if w["leave_s"] is None:
+            fails.append(f"relief: {w['relief']} was never measured on {w['slot']}'s slot; {w['relieved']} "
+                         f"stayed on it")
+        elif landed_required and not row.get("relieved_landed"):
+            fails.append(f"relief: {w['relieved']} was sent home at +{w['leave_s']:.0f} s but not seen landed")
+        if row["gap_s"] > 0:
+            fails.append(f"relief: coverage broke for {row['gap_s']:.1f} s while {w['relief']} took "
+                         f"{w['slot']}'s slot from {w['relieved']}")
+        out.append(row)
+    return {"swaps": out, "done": sum(1 for w in swaps if w["leave_s"] is not None)}
+
+
+def _swap_lines(rel: dict | None) -> list[str]:
+    if not rel:
+        return []
+    rows = []
+    for w in rel["swaps"]:
+        c = w.get("closest") or {}
+        rows.append([w["slot"], w["relieved"], w["relief"], _fig(w["planned_on_slot_s"], 0), _fig(w["on_slot_s"], 0),
+                     _fig(w["leave_s"], 0), "yes" if w.get("relieved_landed") else "no", _fig(w["gap_s"], 1),
+                     "-" if not c else f"{c.get('horizontal_m', 0):.0f} / {c.get('vertical_m', 0):.0f}"])
+    return ["", "## Reliefs in flight", "",
+            f"{rel['done']} of {len(rel['swaps'])} swaps done: each relieved aircraft left only once its relief "
+            f"was measured on the slot for a lap (times s after T0; closest approach between the two, "
+            f"horizontal / vertical m)", "",
+            *_table(["slot", "relieved", "relief", "planned on slot", "on slot", "left", "landed", "gap s",
+                     "closest h / v m"], rows)]
 
 
 def _num(v, fmt: str = ".2f", none: str = "unbounded") -> str:
@@ -456,6 +533,7 @@ def report_markdown(rep: dict) -> str:
                          f.get("direction") or "-", _fig(f.get("center_offset_m"), 2)])
         lines += _table(["aircraft", "slot error s (relative)", "passes", "dwell s", "flown radius m (min-max)",
                          "planned R m", "commanded m", "dir", "centre off m"], rows)
+    lines += _swap_lines(rep.get("relief"))
     if rep.get("separation"):
         from convoy_mav.dryrun.separation import markdown_lines as separation_markdown
         lines += separation_markdown(rep)

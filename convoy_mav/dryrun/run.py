@@ -94,9 +94,10 @@ class DryRunOptions:
 # (control.release: up to 4; ~1-3 on ArduPlane SITL and the fake)
 LATE_PHASING_LAPS = 3
 # laps from an aircraft found lost to the window of the fleet re-spaced without it: coverage is
-# whole again within one (continuous_from_s says when), the spacing settles in two (a 2.1 s move
-# at the airspeed limits; CI: entries 5.4 s apart for 6.4 a lap after)
-RESPACE_LAPS = 2.0
+# whole again within one (continuous_from_s says when), the spacing settles in two on a quiet host
+# (a 2.1 s move at the airspeed limits; CI: entries 5.4 s apart for 6.4 a lap after) and not
+# always in two on a loaded one (CI rehearsal at -n 4: 5.2 s two laps after); three
+RESPACE_LAPS = 3.0
 
 
 def _window(plan_doc: dict, laps: float, settle_laps: float,
@@ -108,7 +109,10 @@ def _window(plan_doc: dict, laps: float, settle_laps: float,
     that many laps, plus LATE_PHASING_LAPS, later, so the window is the fleet's once it has joined.
     An aircraft lost (`lose_s`, after T0): the window opens RESPACE_LAPS after start can have found
     it (silent a quarter lap, and LOST_WALL_S of wall: 25 vehicle s at 25x), the others re-spaced."""
-    rows = [r for r in plan_doc.get("schedule", []) if r.get("first_entry_s") is not None]
+    # the fleet's first sorties: a relief (missions.relief_sorties) enters a slot already flown
+    reliefs = {a["name"] for a in plan_doc.get("aircraft", []) if a.get("relieves")}
+    rows = [r for r in plan_doc.get("schedule", []) if r.get("first_entry_s") is not None
+            and r.get("name") not in reliefs]
     if not rows:
         raise PlanError("plan.json: no first_entry_s in the schedule; cannot place the coverage window")
     from convoy_mav.dryrun.report import flown_lap_s
@@ -123,6 +127,12 @@ def _window(plan_doc: dict, laps: float, settle_laps: float,
 
         found_s = max(5.0, 0.25 * lap, LOST_WALL_S * speedup)
         t_from = max(t_from, max(lose_s.values()) + found_s + RESPACE_LAPS * lap)
+    relief = plan_doc.get("relief") or {}
+    if reliefs and relief.get("watch_end_s"):
+        # a watch with reliefs in flight: the whole watch the plan keeps, every swap inside it
+        leaves = [float(x["leave_s"]) for x in relief.get("sorties") or [] if x.get("name") in
+                  {a.get("relieves") for a in plan_doc["aircraft"]} and math.isfinite(float(x["leave_s"]))]
+        return t_from, max(t_from + laps * lap, float(relief["watch_end_s"]), max(leaves, default=0.0) + 2 * lap)
     return t_from, t_from + laps * lap
 
 
@@ -381,8 +391,16 @@ def _fly_on(tmp: Path, plan_dir: Path, plan_doc: dict, endpoints: list[str], win
         if gone and options.connect and flown.get("ready"):
             land_eps = sorted({r["link"] for n, r in flown["ready"].items() if n not in gone}, key=endpoints.index) \
                 if all(r["link"] in endpoints for r in flown["ready"].values()) else endpoints
+        # relieved ones start sent home already, and reliefs that never flew, are not landed again
+        home = sorted(s.name for s in st.statuses if s.retired_s is not None or (s.relief and not s.started))
+        if home:
+            # the watch went on until the last swap was done and a lap after (control.fleet): judged through it
+            lap = flown_lap_s(plan_doc)
+            window = (window[0], max(window[1], max((w.leave_s + lap for w in st.swaps if w.leave_s is not None),
+                                                    default=window[1])))
         landing = _land(plan_dir, land_eps, options, rec, status, hear_s, log,
-                        names=[a["name"] for a in plan_doc["aircraft"]], skip=gone) if options.land else None
+                        names=[a["name"] for a in plan_doc["aircraft"]], skip=gone,
+                        home=home) if options.land else None
         epoch_s = rec.epoch_us / 1e6
     tracks = read_tlog(tmp / TLOG_NAME)
     rep, enu = analyse(plan_doc, upload=up, start=st, tracks=tracks, window=window, options=options,
@@ -396,17 +414,18 @@ def _fly_on(tmp: Path, plan_dir: Path, plan_doc: dict, endpoints: list[str], win
 
 
 def _land(plan_dir: Path, endpoints: list[str], options: DryRunOptions, rec, status, hear_s: float, log,
-          names: list[str], skip: list[str] = ()):
+          names: list[str], skip: list[str] = (), home: list[str] = ()):
     """The end of the watch: `convoy-mav land`'s code, on the same vehicles, in the same tlog
-    (the aircraft start found lost are not sent home: nothing is sent to them)."""
+    (the aircraft start found lost are not sent home: nothing is sent to them; nor are those
+    `home` already: relieved in flight, or reliefs that never flew)."""
     from convoy_mav.control.land import land_fleet
 
-    names = [n for n in names if n not in skip]
+    names = [n for n in names if n not in skip and n not in home]
     log("landing: one at a time at the crew's interval" + (f" ({', '.join(skip)} lost: not sent home)" if skip else ""))
     if not names:
         return None
     return land_fleet(plan_dir, endpoints, interval_s=options.land_interval_s, on_message=rec,
-                      only=names if skip else None,
+                      only=names if skip or home else None,
                       discover_timeout_s=hear_s, out=status if status is not None else io.StringIO(),
                       position_rate_hz=options.position_hz * (1.0 if options.connect else options.speedup))
 

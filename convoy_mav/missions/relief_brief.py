@@ -3,7 +3,7 @@ with the plan's own figures. Only when the scenario gives [aircraft] endurance_s
 watch_s.
 
 - take-off -> on slot: the longest of the plan's flights (launch to its first convoy-disk
-  entry, through the climb, the minimum hold, the leg and the join);
+  entry, through the climb, the minimum hold, the leg and the join), plus PHASING_LAPS of hold;
 - slot -> landed: the way home its mission carries (missions.landing: leave, transit at its own
   layer, the glide slope), flown at the planned airspeed, plus the flare;
 - the overlap: one lap, so that the relief is measured on its slot before the relieved one leaves.
@@ -16,6 +16,7 @@ import math
 
 from convoy_mav.planner.relief import ReliefError, ReliefPlan, relief_plan
 
+PHASING_LAPS = 2.0    # laps of hold a relief is launched early by (to_slot_s)
 FLARE_S = 20.0        # seconds from the glide slope's end to stopped (ArduPlane SITL: 55-76 m of float and roll)
 
 
@@ -40,7 +41,9 @@ def relief_for(plan, fleet) -> ReliefPlan | None:
     from convoy_mav.missions.build import launch_interval_s
 
     flights = list(fleet.flights)
-    to_slot = max(f.entry_times_s[0] - f.t_launch_s for f in flights)
+    # and the laps a relief may hold to phase onto the fleet's beat (control.release: the fleet flies
+    # a few seconds off the timeline in common, and a hold moves a pass ~3 s a lap): on its slot by then
+    to_slot = max(f.entry_times_s[0] - f.t_launch_s for f in flights) + PHASING_LAPS * float(plan.lap_s)
     home = max(_home_s(plan, f) for f in flights)
     interval = launch_interval_s(plan) or 30.0
     try:
