@@ -76,9 +76,22 @@ def fleet_for(plan, *, speedup: float = 10.0, params: dict[str, float] | None = 
     where the plan's crew brief launches it and lined up on its one runway heading, as a ground
     crew would (never on per-aircraft headings only the plan knows)."""
     home = crew_stand(plan)
-    return ArduPlaneFleet(plan.n_aircraft, sysid_base=plan.aircraft[0].sysid, home=home,
-                          headings_deg=[home[3]] * plan.n_aircraft, speedup=speedup,
+    n = vehicles_for(plan)
+    return ArduPlaneFleet(n, sysid_base=plan.aircraft[0].sysid, home=home,
+                          headings_deg=[home[3]] * n, speedup=speedup,
                           params=sitl_params_for(plan, params), keep_dir=keep_dir)
+
+
+def vehicles_for(plan) -> int:
+    """Vehicles the plan flies: its aircraft, and each relief of a watch longer than a battery
+    (missions.relief_sorties: a relief is a vehicle of its own)."""
+    if not (getattr(plan.scenario.aircraft, "endurance_s", None) and getattr(plan.scenario.plan, "watch_s", None)):
+        return plan.n_aircraft
+    from convoy_mav.missions.build import build_missions
+    from convoy_mav.missions.relief_brief import relief_for
+
+    rp = relief_for(plan, build_missions(plan, timing="release")[0])
+    return plan.n_aircraft + (len(rp.reliefs()) if rp is not None else 0)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -112,7 +125,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"sitl_dryrun: {exc}", file=sys.stderr)
         return 2
     stand = crew_stand(plan)
-    print(f"sitl_dryrun: {plan.n_aircraft} ArduPlane SITL at {stand[0]:.7f}, {stand[1]:.7f} ({stand[2]:.0f} m AMSL), "
+    print(f"sitl_dryrun: {vehicles_for(plan)} ArduPlane SITL at {stand[0]:.7f}, {stand[1]:.7f} ({stand[2]:.0f} m AMSL), "
           f"lined up on {stand[3]:.0f} deg ({getattr(plan, 'launch_heading_from', 'the crew brief')}), "
           f"speed-up {args.speedup:g}", flush=True)
     enter_private_netns()
