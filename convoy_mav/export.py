@@ -289,6 +289,15 @@ def write_plan_dir(plan, out_dir: Path, *, timing: str | None = None, opts=None,
         from convoy_mav.missions.relief_sorties import add_relief_sorties
         extra = add_relief_sorties(doc, missions, rp, [ap.name for ap in plan.aircraft], vertical_step_m(plan),
                                    0.5 * launch_interval_s(plan))
+        from convoy_mav.missions.relief_sorties import relief_separation
+        rsep = relief_separation(plan, fleet, rp)
+        if rsep is not None:
+            # every pair through the reliefs: climb-out, hold, leg and join among the aircraft on station
+            doc["relief"]["separation"] = json.loads(json.dumps(rsep.as_dict(), default=float))
+            doc["relief"]["separation_lines"] = rsep.summary_lines()
+            if not rsep.separated:
+                doc["missions"]["warnings"].append(
+                    f"reliefs: closest {rsep.closest.describe()}: below the minimum separation; not safe to fly")
         home = (plan.launch_lat_deg, plan.launch_lon_deg, plan.launch_alt_amsl_m)
         for ac in doc["aircraft"][len(plan.aircraft):]:
             items = extra[ac["name"]]
