@@ -183,7 +183,6 @@ def run(args: argparse.Namespace) -> int:
             if rp is not None:
                 print("\n".join(relief_lines(rp, [ap.name for ap in plan.aircraft], plan.scenario.plan.watch_s,
                                              plan.scenario.aircraft.endurance_s)))
-                import json
                 rel = json.loads((Path(args.out) / "plan.json").read_text()).get("relief") or {}
                 for line in rel.get("separation_lines") or []:
                     print(line.replace("separation", "reliefs   ", 1))
