@@ -322,6 +322,10 @@ class _Session:
         self.reliefs = Reliefs(self, {a.name: a.sysid for a in ft.aircraft})
         self.n_slots = len(self.reliefs.firsts) if self.reliefs else len(ft.aircraft)
 
+    def shift_of(self, name: str) -> float:
+        """Seconds later than planned the slot `name` holds is since a re-spacing (respace)."""
+        return self.shift_s.get(getattr(self, "slot_of", {}).get(name, name), 0.0)
+
     def holders(self) -> list[str]:
         """The aircraft holding a slot now (reliefs: one per slot; else every aircraft)."""
         if self.reliefs:
@@ -790,12 +794,20 @@ class _Session:
         ahead = self.slot_ahead(now)     # shared circle: against the slot each keeps (phase.reslot)
         if ahead and ref is not None and self.o["phase_reference"] == "fleet":
             ref = statistics.median(ahead.values())
+        self.slot_ref = ref                 # the holders' reference, against the slots they keep
         for a in fresh:
+            if a.name not in now:
+                continue                   # sent home since it was sampled (control.relief_fleet)
             s, sc = self.st[a.name], self.speeds[a.name]
             if ref is None or not self.fleet_ref.settled(a.name, now[a.name]):
                 want = a.airspeed_mps      # no reference yet, or still joining
             else:
-                want = phase_speed_mps(a, ahead.get(a.name, s.ahead_s) - ref, horizon_s, self.o["deadband_s"])
+                err = ahead.get(a.name)
+                if err is None and s.ahead_s is not None:
+                    # a relief beside the one it relieves: onto that one's slot, as re-spaced
+                    p = self.reliefs.relieves.get(a.name) if self.reliefs else None
+                    err = s.ahead_s + (self.shift_of(p) if p else self.shift_of(a.name))
+                want = phase_speed_mps(a, err - ref, horizon_s, self.o["deadband_s"])
             v = sc.next_mps(want, now[a.name])
             if v is None:
                 continue
@@ -1080,6 +1092,19 @@ def _monitor(ses: _Session, report: StartReport, stop: threading.Event, *, durat
                     st[name].error = f"lost: {why}"      # no more phase keeping or releases for it
                     reported.add(name)
                 report.lost += [(ses.since_t0(n), n, why) for n, why in lost.items()]
+                for n in lost:
+                    spare = ses.reliefs.spare_for(n) if ses.reliefs else None
+                    if spare is not None and spare in to_start:
+                        # its slot's relief is its spare: launched now instead of at its time
+                        was, now_s = to_start[spare], ses.since_t0(spare)
+                        to_start[spare] = min(was, now_s)
+                        hr = holds.get(spare)
+                        if hr is not None and was > now_s:
+                            # and released on the first beat it can make: whole laps earlier, the same slot
+                            laps = math.floor((was - now_s) / hr.h.lap_s)
+                            hr.h = replace(hr.h, release_s=hr.h.release_s - laps * hr.h.lap_s)
+                        print(("\r\033[K" if tty else "") + f"{spare} (the relief of {n}'s slot) launches now as its "
+                              f"spare, not at +{was:.0f} s", file=out, flush=True)
             newly = (ses.not_flying(crew, missing | retired) | set(lost)) if look else set()
             if newly:
                 missing |= newly
@@ -1108,8 +1133,14 @@ def _monitor(ses: _Session, report: StartReport, stop: threading.Event, *, durat
             if ses.reliefs:
                 now = {a.name: ses.since_t0(a.name) for a in ft.aircraft
                        if st[a.name].started and not st[a.name].error}
-                ref = ses.fleet_ref.reference_s({n: t for n, t in now.items() if n in set(ses.holders())})
+                ref = getattr(ses, "slot_ref", None)
+                if ref is None:
+                    ref = ses.fleet_ref.reference_s({n: t for n, t in now.items() if n in set(ses.holders())})
                 ses.reliefs.step(now, ref, missing, out, tty)
+                if ses.reliefs.whole_again:
+                    ses.reliefs.whole_again = False
+                    if keep_phase:
+                        _respace(ses, report, missing, out, tty)
             if time.monotonic() - last_print >= status_period_s:
                 last_print = time.monotonic()
                 line = ses.status_line()

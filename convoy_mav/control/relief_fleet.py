@@ -43,6 +43,8 @@ class Reliefs:
         self.due: set[str] = set()          # relieved ones to send home at their leave point
         self.sending: set[str] = set()
         self.targets = {t.name: t for t in landing_targets(ses.pm, mapping)} if self.relieves else {}
+        self.on_circle: set[str] = set()     # reliefs seen settled on their circle
+        self.whole_again = False             # a spare now holds a lost one's slot: re-space for it
 
     def __bool__(self) -> bool:
         return bool(self.relieves)
@@ -58,13 +60,22 @@ class Reliefs:
             h = first
             while h in self.next_of:
                 r = self.next_of[h]
-                gone = st[h].retired_s is not None or h in missing or bool(st[h].error)
-                if gone and st[r].started and not st[r].error:
+                if st[r].started and not st[r].error and (
+                        st[h].retired_s is not None
+                        # one lost: its relief, launched early as its spare (spare_for), holds the
+                        # slot once it flies it (on its circle), not while it is still on its way
+                        or ((h in missing or st[h].error) and r in self.on_circle)):
                     h = r
                 else:
                     break
             out.append(h)
         return out
+
+    def spare_for(self, lost: str) -> str | None:
+        """The relief of a lost aircraft's slot, if it has not taken off yet: launched now, it is
+        the slot's spare (released by position into the slot like any relief)."""
+        r = self.next_of.get(lost)
+        return r if r is not None and not self.ses.st[r].started and not self.ses.st[r].error else None
 
     def open_swaps(self, missing: set[str]) -> list[str]:
         """Reliefs flying whose relieved one has not been sent home yet (and still can be)."""
@@ -79,13 +90,22 @@ class Reliefs:
     def step(self, now: dict[str, float], ref: float | None, missing: set[str], out, tty: bool) -> None:
         """One look: judge the reliefs flying, send home the relieved ones due, see them land."""
         ses, st = self.ses, self.ses.st
+        for r in self.relieves:
+            if r in now and r not in self.on_circle and st[r].ahead_s is not None and ses.fleet_ref.settled(r, now[r]):
+                self.on_circle.add(r)
+                p = self.relieves[r]
+                if p in missing or st[p].error:
+                    self.whole_again = True
+                    self.swaps[r].on_slot_s = now[r]
+                    _say(out, tty, f"{r} flies {self.slot[r]}'s slot in place of {p} (lost) from +{now[r]:.0f} s")
         for r, judge in self.judges.items():
             p, sw = self.relieves[r], self.swaps[r]
             if sw.leave_s is not None or p in self.due or r not in now or st[r].error:
                 continue
             if st[p].retired_s is not None or st[p].error or p in missing or not st[p].started:
                 continue            # nothing to relieve: the holders rule gives the relief the slot
-            err = None if st[r].ahead_s is None else st[r].ahead_s - (ref or 0.0)
+            # against the slot the relieved one keeps, as re-spaced (shift_of), like phase keeping
+            err = None if st[r].ahead_s is None else st[r].ahead_s + ses.shift_of(p) - (ref or 0.0)
             if judge.update(now[r], err, ses.fleet_ref.settled(r, now[r])):
                 self.due.add(p)
                 _say(out, tty, f"{r} on {sw.slot}'s slot ({err:+.1f} s) for a lap since +{sw.on_slot_s:.0f} s: "

@@ -224,6 +224,11 @@ def analyse(plan_doc: dict, *, upload, start, tracks: dict, window: tuple[float,
             if not inside:
                 continue
         mine = [p for p in inside if not p.clipped]       # whole passes: entry and exit seen
+        if len(respaced) > 1 or (respaced and swaps):
+            # slots moved again in the window (re-spaced for a loss, then whole again once a spare
+            # flew in): each is judged on the slots it keeps at the end, once phase keeping had two
+            # laps to get there
+            mine = [p for p in mine if p.enter_s >= respaced[-1][0] + 2 * flown_lap]
         row["passes_in_window"] = len(inside)
         row["mean_dwell_s"] = round(float(np.mean([p.dwell_s for p in mine])), 2) if mine else None
         if not inside:
@@ -331,16 +336,22 @@ def _swaps(plan_doc: dict, swaps: list[dict], cov, tracks: dict, epoch_s: float,
         if w["leave_s"] is not None and ft is not None and ft.t_s.size:
             down = bool(ft.relative_alt_m[-1] < 3.0 and ft.groundspeed_mps[-1] < 1.0)
             row["relieved_landed"] = down or w["landed_s"] is not None
-        if w["leave_s"] is None:
+        lost = {n for _t, n, _why in getattr(start, "lost", [])}
+        if w["relieved"] in lost:
+            # its relief flew as its spare: nothing to send home; judged by the coverage
+            row["relieved_lost"] = True
+            if w["on_slot_s"] is None:
+                fails.append(f"relief: {w['relief']}, {w['relieved']}'s spare, never flew its slot")
+        elif w["leave_s"] is None:
             fails.append(f"relief: {w['relief']} was never measured on {w['slot']}'s slot; {w['relieved']} "
                          f"stayed on it")
         elif landed_required and not row.get("relieved_landed"):
             fails.append(f"relief: {w['relieved']} was sent home at +{w['leave_s']:.0f} s but not seen landed")
-        if row["gap_s"] > 0:
+        if row["gap_s"] > 0 and not row.get("relieved_lost"):
             fails.append(f"relief: coverage broke for {row['gap_s']:.1f} s while {w['relief']} took "
                          f"{w['slot']}'s slot from {w['relieved']}")
         out.append(row)
-    return {"swaps": out, "done": sum(1 for w in swaps if w["leave_s"] is not None)}
+    return {"swaps": out, "done": sum(1 for w in out if w["leave_s"] is not None or w.get("relieved_lost"))}
 
 
 def _swap_lines(rel: dict | None) -> list[str]:
@@ -349,8 +360,9 @@ def _swap_lines(rel: dict | None) -> list[str]:
     rows = []
     for w in rel["swaps"]:
         c = w.get("closest") or {}
-        rows.append([w["slot"], w["relieved"], w["relief"], _fig(w["planned_on_slot_s"], 0), _fig(w["on_slot_s"], 0),
-                     _fig(w["leave_s"], 0), "yes" if w.get("relieved_landed") else "no", _fig(w["gap_s"], 1),
+        rows.append([w["slot"], w["relieved"] + (" (lost)" if w.get("relieved_lost") else ""), w["relief"],
+                     _fig(w["planned_on_slot_s"], 0), _fig(w["on_slot_s"], 0), _fig(w["leave_s"], 0),
+                     "lost" if w.get("relieved_lost") else "yes" if w.get("relieved_landed") else "no", _fig(w["gap_s"], 1),
                      "-" if not c else f"{c.get('horizontal_m', 0):.0f} / {c.get('vertical_m', 0):.0f}"])
     return ["", "## Reliefs in flight", "",
             f"{rel['done']} of {len(rel['swaps'])} swaps done: each relieved aircraft left only once its relief "

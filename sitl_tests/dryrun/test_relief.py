@@ -70,3 +70,28 @@ def test_every_swap_is_flown_covered_separated_and_everyone_lands(tmp_path, caps
     assert landed == {"uav1-2", "uav2-2", "uav3-2"}        # the relieved came home during the watch
     md = (out / "report.md").read_text()
     assert "## Reliefs in flight" in md and "3 of 3 swaps done" in md
+
+
+@pytest.mark.timeout(300)
+def test_a_lost_aircraft_gets_its_slots_relief_launched_as_its_spare(tmp_path, capsys):
+    # issue 18: "a spare -- held or on the ground -- is released or launched into its slot": the
+    # relief of the lost one's slot takes off at once, is released on the first beat it can make
+    # (whole laps before its planned one: the same slot), and the fleet is whole again
+    out = tmp_path / "dry"
+    rc = main(["dryrun", str(MISSIONS / "relief.toml"), "--out", str(out), "--speedup", "25", "--no-land",
+               "--lose", "uav2=450"])
+    text = capsys.readouterr().out
+    rep = json.loads((out / "report.json").read_text())
+    assert rc == 0 and rep["passed"], rep["failures"]
+    assert "uav2-2 (the relief of uav2's slot) launches now as its spare" in text
+    assert "the fleet is whole again: back to the plan's slots" in text
+    w = next(w for w in rep["relief"]["swaps"] if w["relief"] == "uav2-2")
+    lap = rep["planned"]["flown_lap_s"]
+    assert w["relieved_lost"] and w["on_slot_s"] <= w["planned_on_slot_s"] - lap, w     # laps sooner
+    c = rep["coverage"]
+    assert c["continuous_from_s"] <= w["on_slot_s"] + lap, (c["continuous_from_s"], w["on_slot_s"])
+    # before it came, the two left re-spaced: at least the paper's bound for two
+    assert c["covered_fraction"] >= rep["coverage"]["after_loss"]["paper_bound"] - 0.02
+    # the other two slots' swaps were still flown as planned
+    others = [x for x in rep["relief"]["swaps"] if x["relief"] != "uav2-2"]
+    assert all(x["leave_s"] is not None and x["leave_s"] - x["on_slot_s"] >= lap - 0.5 for x in others)
