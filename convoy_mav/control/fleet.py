@@ -714,7 +714,9 @@ class _Session:
         """One line: who is not flying, and what the convoy gets without them (control.missing)."""
         from convoy_mav.control.missing import empty_slots
 
-        order = sorted(self.ft.aircraft, key=lambda a: (a.first_entry_s is None, a.first_entry_s or 0.0))
+        # one per slot: its holder now (a relief not yet flying is not a slot of its own)
+        order = sorted((self.by_name[n] for n in self.holders()),
+                       key=lambda a: (a.first_entry_s is None, (a.first_entry_s or 0.0) % self.ft.lap_s))
         plan = self.pm.plan
         e = empty_slots(float(plan.get("lap_s") or self.ft.lap_s), float(plan.get("dwell_s") or 0.0),
                         len(order), int(plan.get("n_required") or len(order)),
