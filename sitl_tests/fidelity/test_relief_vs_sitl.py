@@ -31,3 +31,25 @@ def test_fake_fleet_predicts_the_sitl_reliefs(tmp_path):
         f = fake[w["relief"]]
         assert f["leave_s"] is not None and f["gap_s"] == 0.0 and f["closest"]["separated"]
         assert abs(f["on_slot_s"] - w["on_slot_s"]) <= 2 * lap, (w["relief"], f["on_slot_s"], w["on_slot_s"])
+
+
+LOSE = Path(__file__).resolve().parents[1] / "data" / "arduplane" / "relief-lose"
+
+
+@pytest.mark.timeout(300)
+def test_fake_fleet_predicts_a_spare_flying_a_lost_slot_on_sitl(tmp_path):
+    # uav2's SITL killed at +450 s: its slot's relief took off at once as its spare, flew the slot
+    # from +715 s (planned +852 s), the convoy continuous again from +741 s; 92.76 % over the window
+    sitl = json.loads((LOSE / "sitl.json").read_text())
+    assert sitl["passed"] and sitl["after_loss"]["taken_out"] == ["uav2"]
+    out = tmp_path / "dry"
+    rc = main(["dryrun", str(LOSE / "plan"), "--out", str(out), "--speedup", "25", "--no-land", "--lose", "uav2=450"])
+    rep = json.loads((out / "report.json").read_text())
+    assert rc == 0 and rep["passed"], rep["failures"]
+    assert abs(rep["coverage"]["covered_fraction"] - sitl["covered_fraction"]) <= 0.02
+    lap = rep["planned"]["flown_lap_s"]
+    spare = next(w for w in rep["relief"]["swaps"] if w["relief"] == "uav2-2")
+    want = next(w for w in sitl["swaps"] if w["relief"] == "uav2-2")
+    # (the fake's holds phase more slowly onto the beat: its spare may wait a lap more than SITL's)
+    assert spare["relieved_lost"] and abs(spare["on_slot_s"] - want["on_slot_s"]) <= 2 * lap
+    assert abs(rep["coverage"]["continuous_from_s"] - sitl["continuous_from_s"]) <= 3 * lap
