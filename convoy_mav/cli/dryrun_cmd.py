@@ -95,6 +95,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--sim-param", type=_sim_param, action="append", default=[], metavar="NAME=VALUE",
                    help="fake vehicles: a parameter at boot, repeatable (e.g. SIM_PITOT_SITL=1 flies ArduPilot "
                    "SITL's airspeed artifact, to compare with SITL logs)")
+    p.add_argument("--watch-s", type=float, default=None, metavar="SECONDS",
+                   help="rehearse a watch this long instead of the scenario's [plan] watch_s (needs "
+                   "[aircraft] endurance_s): the reliefs it takes are planned and flown")
     p.add_argument("--no-land", action="store_true",
                    help="skip the landing after the watch (default: land every aircraft, one at a time, as "
                    "`convoy-mav land` does, and report it)")
@@ -125,7 +128,7 @@ def run(args: argparse.Namespace) -> int:
                          reorder=args.reorder, backend=args.backend, keep_phase=not args.no_keep_phase,
                          timing=args.timing, seed=args.seed, late_s=dict(args.late), lose_s=dict(args.lose),
                          connect=tuple(args.connect), start=args.start, ready_timeout_s=args.ready_timeout,
-                         sim_params=dict(args.sim_param), land=not args.no_land)
+                         sim_params=dict(args.sim_param), land=not args.no_land, watch_s=args.watch_s)
     quiet = args.json
     rep = run_dryrun(scenario, out, opts, log=(lambda *a, **k: None) if quiet else print,
                      status=None if quiet else sys.stdout)

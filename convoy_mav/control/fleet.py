@@ -1096,17 +1096,20 @@ def _monitor(ses: _Session, report: StartReport, stop: threading.Event, *, durat
                 report.lost += [(ses.since_t0(n), n, why) for n, why in lost.items()]
                 for n in lost:
                     spare = ses.reliefs.spare_for(n) if ses.reliefs else None
-                    if spare is not None and spare in to_start:
-                        # its slot's relief is its spare: launched now instead of at its time
-                        was, now_s = to_start[spare], ses.since_t0(spare)
-                        to_start[spare] = min(was, now_s)
+                    if spare is not None and (spare in to_start or crew):
+                        # its slot's relief is its spare: launched now instead of at its time (by
+                        # start, or by the crew, told so)
+                        now_s = ses.since_t0(spare)
+                        was = to_start.get(spare, ses.by_name[spare].start_s)
+                        if spare in to_start:
+                            to_start[spare] = min(was, now_s)
                         hr = holds.get(spare)
                         if hr is not None and was > now_s:
                             # and released on the first beat it can make: whole laps earlier, the same slot
                             laps = math.floor((was - now_s) / hr.h.lap_s)
                             hr.h = replace(hr.h, release_s=hr.h.release_s - laps * hr.h.lap_s)
-                        print(("\r\033[K" if tty else "") + f"{spare} (the relief of {n}'s slot) launches now as its "
-                              f"spare, not at +{was:.0f} s", file=out, flush=True)
+                        print(("\r\033[K" if tty else "") + (f"launch {spare} now" if crew else f"{spare} launches now")
+                              + f" as the spare of {n}'s slot (its relief), not at +{was:.0f} s", file=out, flush=True)
             newly = (ses.not_flying(crew, missing | retired) | set(lost)) if look else set()
             if newly:
                 missing |= newly

@@ -12,6 +12,8 @@ not from any simulator's state.
 
 from __future__ import annotations
 
+import dataclasses
+
 import io
 import math
 import shutil
@@ -55,6 +57,7 @@ class DryRunOptions:
     sim_params: dict[str, float] = field(default_factory=dict)   # fake fleet: parameters at boot
     land: bool = False               # after the window, land every aircraft (control.land), reported
     land_interval_s: float | None = None   # between two landings (None: the plan's crew interval)
+    watch_s: float | None = None     # the watch to rehearse instead of the scenario's [plan] watch_s
 
     def check(self) -> None:
         if not (self.speedup > 0 and math.isfinite(self.speedup)):
@@ -76,6 +79,8 @@ class DryRunOptions:
             raise PlanError("--start common flies the missions' own timing; it needs --timing mission")
         if self.start == "common" and self.late_s:
             raise PlanError("--late: needs the scheduled start (--start common starts all at one instant)")
+        if self.watch_s is not None and not (self.watch_s > 0 and math.isfinite(self.watch_s)):
+            raise PlanError(f"--watch-s: {self.watch_s}; expected seconds > 0")
         if self.lose_s and self.start != "scheduled":
             raise PlanError("--lose: needs the scheduled start (start finds the aircraft lost and re-spaces the rest)")
         if self.connect and self.sim_params:
@@ -161,6 +166,12 @@ def run_dryrun(scenario_path: str | Path, out_dir: str | Path, options: DryRunOp
             shutil.copytree(src, plan_dir, ignore=shutil.ignore_patterns("backups"))
     else:
         scenario = load_scenario(src)
+        if options.watch_s is not None:
+            # the watch rehearsed: the scenario's, this long (its batteries say who relieves whom)
+            if not getattr(scenario.aircraft, "endurance_s", None):
+                raise PlanError("--watch-s: the scenario gives no [aircraft] endurance_s; expected one battery's "
+                                "take-off to landing in seconds, to plan the reliefs of a watch")
+            scenario = dataclasses.replace(scenario, plan=dataclasses.replace(scenario.plan, watch_s=options.watch_s))
         plan = make_plan(scenario)
         if options.start == "common" and plan.launch_interval_s > 0 and len(plan.aircraft) > 1:
             raise PlanError(f"--start common starts every aircraft at T0; the scenario launches one every "

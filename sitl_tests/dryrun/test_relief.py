@@ -83,7 +83,7 @@ def test_a_lost_aircraft_gets_its_slots_relief_launched_as_its_spare(tmp_path, c
     text = capsys.readouterr().out
     rep = json.loads((out / "report.json").read_text())
     assert rc == 0 and rep["passed"], rep["failures"]
-    assert "uav2-2 (the relief of uav2's slot) launches now as its spare" in text
+    assert "uav2-2 launches now as the spare of uav2's slot (its relief)" in text
     assert "the fleet is whole again: back to the plan's slots" in text
     w = next(w for w in rep["relief"]["swaps"] if w["relief"] == "uav2-2")
     lap = rep["planned"]["flown_lap_s"]
@@ -95,3 +95,25 @@ def test_a_lost_aircraft_gets_its_slots_relief_launched_as_its_spare(tmp_path, c
     # the other two slots' swaps were still flown as planned
     others = [x for x in rep["relief"]["swaps"] if x["relief"] != "uav2-2"]
     assert all(x["leave_s"] is not None and x["leave_s"] - x["on_slot_s"] >= lap - 0.5 for x in others)
+
+
+@pytest.mark.timeout(200)
+def test_watch_s_rehearses_another_watch_length_of_the_scenario(tmp_path, capsys):
+    # a watch a minute long needs no relief: the plan says so, and the dry run flies the three
+    out = tmp_path / "dry"
+    rc = main(["dryrun", str(MISSIONS / "relief.toml"), "--out", str(out), "--watch-s", "60", "--no-land"])
+    capsys.readouterr()
+    rep = json.loads((out / "report.json").read_text())
+    doc = json.loads((out / "plan" / "plan.json").read_text())
+    assert rc == 0 and rep["passed"], rep["failures"]
+    assert doc["relief"]["watch_end_s"] - doc["relief"]["watch_start_s"] == pytest.approx(60.0, abs=0.2)
+    assert doc["relief"]["reliefs"] == 0 and len(doc["aircraft"]) == 3 and "relief" not in rep
+    # bad input: one line naming the option, nothing written
+    for args, want in ((["--watch-s", "0"], "--watch-s: 0.0; expected seconds > 0"),
+                       (["--watch-s", "600", str(MISSIONS / "default.toml")], "--watch-s: the scenario gives no "
+                                                                               "[aircraft] endurance_s")):
+        scen = args[2] if len(args) > 2 else str(MISSIONS / "relief.toml")
+        rc = main(["dryrun", scen, "--out", str(tmp_path / "bad"), *args[:2]])
+        err = capsys.readouterr().err
+        assert rc == 2 and want in err and "Traceback" not in err, err
+        assert not (tmp_path / "bad").exists()
