@@ -282,3 +282,28 @@ def random_cell_toml(cell: RandomCell, compensate: bool = True) -> str:
     else:
         raise ValueError(f"{cell.name}: no sensor radius makes the plan need {n} aircraft (R {R:.1f} m)")
     return text(round(r, 2), cell.count)
+
+
+def relief_cell_toml(cell: RandomCell, watch_s: float = 900.0) -> str:
+    """The random cell's scenario with a watch of `watch_s` seconds and batteries that give every
+    slot one relief in flight (issue 18): the endurance is the longest flight to the slot and home,
+    plus somewhat more than half the watch on station and the crew's launches of every slot (so a
+    relief stays to the end), the turnaround longer than the watch (each relief an airframe of its
+    own). The cell's late launch is not part of it (a relief is launched by `start`, on its time)."""
+    import tomllib
+
+    from convoy_mav.missions.build import build_missions
+    from convoy_mav.missions.relief_brief import PHASING_LAPS, _home_s
+    from convoy_mav.plan import make_plan
+    from convoy_mav.scenario import parse_scenario
+
+    base = random_cell_toml(cell)
+    plan = make_plan(parse_scenario(tomllib.loads(base)))
+    fleet = build_missions(plan, timing="release")[0]
+    to_slot = max(f.entry_times_s[0] - f.t_launch_s for f in fleet.flights) + PHASING_LAPS * plan.lap_s
+    home = max(_home_s(plan, f) for f in fleet.flights)
+    endurance = round(to_slot + home + 0.6 * watch_s + len(fleet.flights) * cell.interval_s)
+    text = base.replace("[aircraft]\n", f"[aircraft]\nendurance_s = {endurance:.0f}\n", 1)
+    text = text.replace("[plan]\n", f"[plan]\nwatch_s = {watch_s:.0f}\n", 1) if "[plan]\n" in text \
+        else text + f"\n[plan]\nwatch_s = {watch_s:.0f}\n"
+    return text.replace("[launch]\n", f"[launch]\nturnaround_s = {max(1800.0, 2 * watch_s):.0f}\n", 1)
