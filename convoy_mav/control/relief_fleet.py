@@ -44,6 +44,11 @@ class Reliefs:
         self.sending: set[str] = set()
         self.targets = {t.name: t for t in landing_targets(ses.pm, mapping)} if self.relieves else {}
         self.on_circle: set[str] = set()     # reliefs seen settled on their circle
+        # relieved ones go home one at a time, the crew's interval apart (as `land` sends them): sent
+        # as their reliefs were judged, three came down on the runway 3 m apart (random cell rnd1222-03)
+        from convoy_mav.control.land import crew_interval_s
+        self.interval_s = crew_interval_s(plan)
+        self.last_sent_s = -math.inf            # vehicle s after T0 of the last one sent home
         self.whole_again = False             # a spare now holds a lost one's slot: re-space for it
 
     def __bool__(self) -> bool:
@@ -104,15 +109,23 @@ class Reliefs:
                 continue
             if st[p].retired_s is not None or st[p].error or p in missing or not st[p].started:
                 continue            # nothing to relieve: the holders rule gives the relief the slot
-            # against the slot the relieved one keeps, as re-spaced (shift_of), like phase keeping
+            # against the slot the relieved one keeps, as re-spaced (shift_of), like phase keeping --
+            # or against where the relieved one flies it now: flying there, the relief changes
+            # nothing of the coverage when the other leaves (a windy random cell, rnd1225-02: each
+            # relief flew with its relieved one, both 2 s off the fleet, and never "on the slot")
             err = None if st[r].ahead_s is None else st[r].ahead_s + ses.shift_of(p) - (ref or 0.0)
+            if err is not None and st[p].ahead_s is not None and abs(st[r].ahead_s - st[p].ahead_s) < abs(err):
+                err = st[r].ahead_s - st[p].ahead_s
             if judge.update(now[r], err, ses.fleet_ref.settled(r, now[r])):
                 self.due.add(p)
                 _say(out, tty, f"{r} on {sw.slot}'s slot ({err:+.1f} s) for a lap since +{sw.on_slot_s:.0f} s: "
                                f"{p} leaves for home at its leave point")
         for p in sorted(self.due - self.sending):
+            if p in now and now[p] < self.last_sent_s + self.interval_s:
+                continue                     # the one before it left less than an interval ago
             if self._at_leave_point(p):
                 self.sending.add(p)
+                self.last_sent_s = max(self.last_sent_s, now.get(p, self.last_sent_s))
                 self._send(p, now)
         for r, sw in self.swaps.items():
             p = sw.relieved
@@ -146,6 +159,7 @@ class Reliefs:
                 self.sending.discard(p)      # the next look at its leave point tries again
                 return
             sw.leave_s = ses.since_t0(p)
+            self.last_sent_s = max(self.last_sent_s, sw.leave_s)
             ses.st[p].retired_s = sw.leave_s
             ses.st[p].ahead_s = None
             # the relief keeps the very slot the relieved one held (re-spaced or re-slotted)
