@@ -286,14 +286,13 @@ def write_plan_dir(plan, out_dir: Path, *, timing: str | None = None, opts=None,
         # each relief an aircraft of the plan, flying its slot's flight laps later (missions.relief_sorties)
         from convoy_mav.missions.build import launch_interval_s
         from convoy_mav.missions.landing import vertical_step_m
-        from convoy_mav.missions.relief_sorties import add_relief_sorties
+        from convoy_mav.missions.relief_sorties import add_relief_sorties, relief_separation
         extra = add_relief_sorties(doc, missions, rp, [ap.name for ap in plan.aircraft], vertical_step_m(plan),
                                    0.5 * launch_interval_s(plan))
-        from convoy_mav.missions.relief_sorties import relief_separation
         rsep = relief_separation(plan, fleet, rp)
         if rsep is not None:
             # every pair through the reliefs: climb-out, hold, leg and join among the aircraft on station
-            doc["relief"]["separation"] = json.loads(json.dumps(rsep.as_dict(), default=float))
+            doc["relief"]["separation"] = _jsonable(rsep.as_dict())
             doc["relief"]["separation_lines"] = rsep.summary_lines()
             if not rsep.separated:
                 doc["missions"]["warnings"].append(

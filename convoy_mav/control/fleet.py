@@ -1094,22 +1094,8 @@ def _monitor(ses: _Session, report: StartReport, stop: threading.Event, *, durat
                     st[name].error = f"lost: {why}"      # no more phase keeping or releases for it
                     reported.add(name)
                 report.lost += [(ses.since_t0(n), n, why) for n, why in lost.items()]
-                for n in lost:
-                    spare = ses.reliefs.spare_for(n) if ses.reliefs else None
-                    if spare is not None and (spare in to_start or crew):
-                        # its slot's relief is its spare: launched now instead of at its time (by
-                        # start, or by the crew, told so)
-                        now_s = ses.since_t0(spare)
-                        was = to_start.get(spare, ses.by_name[spare].start_s)
-                        if spare in to_start:
-                            to_start[spare] = min(was, now_s)
-                        hr = holds.get(spare)
-                        if hr is not None and was > now_s:
-                            # and released on the first beat it can make: whole laps earlier, the same slot
-                            laps = math.floor((was - now_s) / hr.h.lap_s)
-                            hr.h = replace(hr.h, release_s=hr.h.release_s - laps * hr.h.lap_s)
-                        print(("\r\033[K" if tty else "") + (f"launch {spare} now" if crew else f"{spare} launches now")
-                              + f" as the spare of {n}'s slot (its relief), not at +{was:.0f} s", file=out, flush=True)
+                for n in lost if ses.reliefs else ():
+                    ses.reliefs.launch_spare(n, to_start, holds, crew, out, tty)
             newly = (ses.not_flying(crew, missing | retired) | set(lost)) if look else set()
             if newly:
                 missing |= newly
@@ -1140,7 +1126,8 @@ def _monitor(ses: _Session, report: StartReport, stop: threading.Event, *, durat
                        if st[a.name].started and not st[a.name].error}
                 ref = getattr(ses, "slot_ref", None)
                 if ref is None:
-                    ref = ses.fleet_ref.reference_s({n: t for n, t in now.items() if n in set(ses.holders())})
+                    holding = set(ses.holders())
+                    ref = ses.fleet_ref.reference_s({n: t for n, t in now.items() if n in holding})
                 ses.reliefs.step(now, ref, missing, out, tty)
                 if ses.reliefs.whole_again:
                     ses.reliefs.whole_again = False

@@ -11,6 +11,7 @@ planned airspeed back; and it sees each relieved one land and disarm.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 from convoy_mav.control.land import send_home, landing_targets, leave_due
 from convoy_mav.control.relief import ReliefJudge, Swap
@@ -81,6 +82,24 @@ class Reliefs:
         the slot's spare (released by position into the slot like any relief)."""
         r = self.next_of.get(lost)
         return r if r is not None and not self.ses.st[r].started and not self.ses.st[r].error else None
+
+    def launch_spare(self, lost: str, to_start: dict[str, float], holds: dict, crew: bool, out, tty: bool) -> None:
+        """A lost aircraft's spare (spare_for) launched now instead of at its time -- by start
+        (`to_start`), or by the crew, told so -- and released from its hold (`holds`) on the first
+        beat it can make: its planned release whole laps earlier, the same slot."""
+        spare = self.spare_for(lost)
+        if spare is None or not (spare in to_start or crew):
+            return
+        now_s = self.ses.since_t0(spare)
+        was = to_start.get(spare, self.ses.by_name[spare].start_s)
+        if spare in to_start:
+            to_start[spare] = min(was, now_s)
+        hr = holds.get(spare)
+        if hr is not None and was > now_s:
+            laps = math.floor((was - now_s) / hr.h.lap_s)
+            hr.h = replace(hr.h, release_s=hr.h.release_s - laps * hr.h.lap_s)
+        _say(out, tty, (f"launch {spare} now" if crew else f"{spare} launches now")
+             + f" as the spare of {lost}'s slot (its relief), not at +{was:.0f} s")
 
     def open_swaps(self, missing: set[str]) -> list[str]:
         """Reliefs flying whose relieved one has not been sent home yet (and still can be)."""

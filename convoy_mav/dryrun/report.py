@@ -319,6 +319,7 @@ def _swaps(plan_doc: dict, swaps: list[dict], cov, tracks: dict, epoch_s: float,
 
     lap = flown_lap_s(plan_doc)
     sysid = {st.name: st.sysid for st in start.statuses}
+    lost = {n for _t, n, _why in getattr(start, "lost", [])}
     out = []
     for w in swaps:
         row = dict(w)
@@ -336,7 +337,6 @@ def _swaps(plan_doc: dict, swaps: list[dict], cov, tracks: dict, epoch_s: float,
         if w["leave_s"] is not None and ft is not None and ft.t_s.size:
             down = bool(ft.relative_alt_m[-1] < 3.0 and ft.groundspeed_mps[-1] < 1.0)
             row["relieved_landed"] = down or w["landed_s"] is not None
-        lost = {n for _t, n, _why in getattr(start, "lost", [])}
         if w["relieved"] in lost:
             # its relief flew as its spare: nothing to send home; judged by the coverage
             row["relieved_lost"] = True

@@ -135,8 +135,9 @@ def _window(plan_doc: dict, laps: float, settle_laps: float,
     relief = plan_doc.get("relief") or {}
     if reliefs and relief.get("watch_end_s"):
         # a watch with reliefs in flight: the whole watch the plan keeps, every swap inside it
-        leaves = [float(x["leave_s"]) for x in relief.get("sorties") or [] if x.get("name") in
-                  {a.get("relieves") for a in plan_doc["aircraft"]} and math.isfinite(float(x["leave_s"]))]
+        relieved = {a.get("relieves") for a in plan_doc["aircraft"]}
+        leaves = [float(x["leave_s"]) for x in relief.get("sorties") or []
+                  if x.get("name") in relieved and math.isfinite(float(x["leave_s"]))]
         return t_from, max(t_from + laps * lap, float(relief["watch_end_s"]), max(leaves, default=0.0) + 2 * lap)
     return t_from, t_from + laps * lap
 

@@ -71,12 +71,12 @@ def crew_stand_of(plan_doc: dict) -> list[tuple[float, float, float, float]]:
 
 
 def fleet_for(plan, *, speedup: float = 10.0, params: dict[str, float] | None = None,
-              keep_dir: str | Path | None = None) -> ArduPlaneFleet:
+              keep_dir: str | Path | None = None, vehicles: int | None = None) -> ArduPlaneFleet:
     """An ArduPlane SITL fleet set up as the plan expects (sysids, wind), every aircraft standing
     where the plan's crew brief launches it and lined up on its one runway heading, as a ground
     crew would (never on per-aircraft headings only the plan knows)."""
     home = crew_stand(plan)
-    n = vehicles_for(plan)
+    n = vehicles if vehicles is not None else vehicles_for(plan)   # (vehicles: the caller's vehicles_for)
     return ArduPlaneFleet(n, sysid_base=plan.aircraft[0].sysid, home=home,
                           headings_deg=[home[3]] * n, speedup=speedup,
                           params=sitl_params_for(plan, params), keep_dir=keep_dir)
@@ -125,7 +125,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"sitl_dryrun: {exc}", file=sys.stderr)
         return 2
     stand = crew_stand(plan)
-    print(f"sitl_dryrun: {vehicles_for(plan)} ArduPlane SITL at {stand[0]:.7f}, {stand[1]:.7f} ({stand[2]:.0f} m AMSL), "
+    n_vehicles = vehicles_for(plan)      # plans the reliefs once: printed, then started
+    print(f"sitl_dryrun: {n_vehicles} ArduPlane SITL at {stand[0]:.7f}, {stand[1]:.7f} ({stand[2]:.0f} m AMSL), "
           f"lined up on {stand[3]:.0f} deg ({getattr(plan, 'launch_heading_from', 'the crew brief')}), "
           f"speed-up {args.speedup:g}", flush=True)
     enter_private_netns()
@@ -140,7 +141,7 @@ def main(argv: list[str] | None = None) -> int:
         except ValueError:
             print(f"sitl_dryrun: --lose {item!r}: expected NAME=SECONDS, NAME one of {', '.join(names)}", file=sys.stderr)
             return 2
-    with fleet_for(plan, speedup=args.speedup, params=extra, keep_dir=args.keep_dir) as fleet:
+    with fleet_for(plan, speedup=args.speedup, params=extra, keep_dir=args.keep_dir, vehicles=n_vehicles) as fleet:
         conns = [x for ep in fleet.endpoints for x in ("--connect", ep)]
         stop = threading.Event()
         killer = None
